@@ -1,0 +1,8 @@
+"""aeromanip: modelling, control and simulation of aerial manipulators."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("aeromanip")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,356 @@
+"""Load, override and validate a configuration into frozen dataclasses.
+
+``load_config(path, overrides)`` reads the packaged ``paper.toml``, merges a user TOML file over
+it (so a user file holds only what it changes), applies ``section.key=value`` overrides, checks
+every key, type, unit bound and the physics that ties fields together, and returns a frozen
+:class:`~aeromanip.config.schema.Config` with every optional field resolved to its documented
+default. Any problem raises :class:`ConfigError` with one line naming the field, the value and
+the reason.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aeromanip.config.schema import Config, Link
+from aeromanip.model.layout import MAX_ROTORS
+
+
+class ConfigError(ValueError):
+    """A configuration problem, described in one line (field, value, reason)."""
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(list(value)) if isinstance(value, tuple) else str(value)
+
+
+def _fail(path: str, value: Any, reason: str) -> typing.NoReturn:
+    raise ConfigError(f"{path} = {_fmt(value)}: {reason}")
+
+
+# ---------------------------------------------------------------- reading
+
+
+def default_document() -> dict[str, Any]:
+    """The packaged ``paper.toml`` as a plain dict."""
+    text = resources.files("aeromanip.data").joinpath("paper.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file, turning I/O and syntax problems into one-line :class:`ConfigError`."""
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(f"config file '{p}': not found")
+    if p.is_dir():
+        raise ConfigError(f"config file '{p}': is a directory, expected a TOML file")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file '{p}': invalid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file '{p}': cannot read: {exc}") from None
+
+
+def merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep merge of ``over`` onto a copy of ``base``: tables merge, everything else replaces."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"arm.link1.mass=0.4"`` -> (["arm", "link1", "mass"], 0.4). Values are TOML values
+    (numbers, booleans, ``[1, 2]`` lists, quoted strings); a bare word is taken as a string."""
+    if "=" not in text:
+        raise ConfigError(f"override '{text}': expected section.key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    parts = key.split(".")
+    if not key or any(not p for p in parts):
+        raise ConfigError(f"override '{text}': expected section.key=value")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return parts, value
+
+
+def apply_overrides(doc: dict[str, Any], overrides: Sequence[str], schema: type = Config) -> dict[str, Any]:
+    """Apply ``section.key=value`` overrides to a document; an unknown key is an error."""
+    out = copy.deepcopy(doc)
+    for text in overrides:
+        parts, value = parse_override(text)
+        cls: Any = schema
+        table = out
+        for depth, name in enumerate(parts):
+            fields = {f.name: f for f in dataclasses.fields(cls)}
+            path = ".".join(parts[: depth + 1])
+            if name not in fields:
+                _fail(path, value, f"unknown key (known here: {', '.join(fields)})")
+            ftype = _resolved_types(cls)[name]
+            last = depth == len(parts) - 1
+            if dataclasses.is_dataclass(ftype):
+                if last:
+                    _fail(path, value, "is a section; override one of its keys")
+                table = table.setdefault(name, {})
+                cls = ftype
+            elif not last:
+                _fail(path, value, f"'{name}' is a value, not a section")
+            else:
+                table[name] = value
+    return out
+
+
+# ---------------------------------------------------------------- building
+
+
+def _resolved_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _unwrap_optional(tp: Any) -> tuple[Any, bool]:
+    if isinstance(tp, types.UnionType) or typing.get_origin(tp) is typing.Union:
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return args[0], True
+    return tp, False
+
+
+def _check_scalar(path: str, value: Any, check: str | None, unit: str) -> None:
+    if check is None:
+        return
+    u = f" {unit}" if unit and unit != "-" else ""
+    if check == "positive" and not value > 0:
+        _fail(path, value, f"must be > 0{u}")
+    if check == "nonnegative" and not value >= 0:
+        _fail(path, value, f"must be >= 0{u}")
+    if check == "sign" and value not in (-1, 1):
+        _fail(path, value, "must be +1 or -1")
+
+
+def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
+    """Convert a TOML value to the field type ``tp``, checking type, length and bounds."""
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        if not isinstance(value, bool):
+            _fail(path, value, "expected true or false")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(path, value, "expected a number")
+        if not math.isfinite(value):
+            _fail(path, value, "must be finite")
+        _check_scalar(path, float(value), meta.get("check"), meta.get("unit", ""))
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                _fail(path, value, "expected an integer")
+        _check_scalar(path, value, meta.get("check"), meta.get("unit", ""))
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            _fail(path, value, "expected a list")
+        variadic = len(args) == 2 and args[1] is Ellipsis
+        length = meta.get("length") if variadic else len(args)
+        if length is not None and len(value) != length:
+            _fail(path, value, f"expected a list of {length} values, got {len(value)}")
+        elem_types = [args[0]] * len(value) if variadic else list(args)
+        inner_meta = dict(meta)
+        inner_meta["length"] = None
+        return tuple(
+            _convert(f"{path}[{i}]", v, t, inner_meta) for i, (v, t) in enumerate(zip(value, elem_types))
+        )
+    _fail(path, value, f"unsupported type {tp}")
+
+
+def build(cls: type, raw: Any, prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from a TOML table, rejecting unknown and missing keys."""
+    if not isinstance(raw, Mapping):
+        _fail(prefix or "config", raw, "expected a table")
+    hints = _resolved_types(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in raw:
+        if key not in fields:
+            path = f"{prefix}.{key}" if prefix else key
+            _fail(path, raw[key], f"unknown key (known here: {', '.join(fields)})")
+    kwargs = {}
+    for name, f in fields.items():
+        path = f"{prefix}.{name}" if prefix else name
+        tp, optional = _unwrap_optional(hints[name])
+        if name not in raw:
+            if optional:
+                kwargs[name] = None
+                continue
+            raise ConfigError(f"{path}: missing (required{', a section' if dataclasses.is_dataclass(tp) else ''})")
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = build(tp, raw[name], path)
+        else:
+            kwargs[name] = _convert(path, raw[name], tp, f.metadata)
+    return cls(**kwargs)
+
+
+# ---------------------------------------------------------------- defaults and physics
+
+
+def _resolve_link(link: Link) -> Link:
+    com = link.length / 2.0 if link.com is None else link.com
+    inertia = link.inertia
+    if inertia is None:
+        jt = link.mass * link.length**2 / 12.0
+        inertia = (jt, 0.0, jt)
+    return dataclasses.replace(link, com=com, inertia=inertia)
+
+
+def resolve_defaults(cfg: Config) -> Config:
+    """Fill every optional field with its documented default (link CoM, slender-rod inertia)."""
+    arm = dataclasses.replace(cfg.arm, link1=_resolve_link(cfg.arm.link1), link2=_resolve_link(cfg.arm.link2))
+    return dataclasses.replace(cfg, arm=arm)
+
+
+def _check_link(path: str, link: Link) -> None:
+    assert link.com is not None and link.inertia is not None
+    if link.com > link.length:
+        _fail(f"{path}.com", link.com, f"must lie on the link (<= length {link.length} m)")
+    a, b, c = link.inertia
+    # principal moments of a real body satisfy the triangle inequalities
+    if a + b < c - 1e-12 or b + c < a - 1e-12 or a + c < b - 1e-12:
+        _fail(f"{path}.inertia", link.inertia, "principal moments violate the triangle inequality (no real body has them)")
+
+
+def validate_physics(cfg: Config) -> None:
+    """Checks that tie fields together; raises :class:`ConfigError`."""
+    J = np.array(cfg.body.inertia)
+    if not np.allclose(J, J.T, rtol=0, atol=1e-12):
+        _fail("body.inertia", cfg.body.inertia, "must be symmetric")
+    eig = np.linalg.eigvalsh(J)
+    if eig.min() <= 0:
+        _fail("body.inertia", cfg.body.inertia, f"must be positive definite (smallest eigenvalue {eig.min():.4g} kg m^2)")
+    a, b, c = np.sort(eig)
+    if a + b < c * (1 - 1e-9):
+        _fail("body.inertia", cfg.body.inertia, "principal moments violate the triangle inequality (no real body has them)")
+    _check_link("arm.link1", cfg.arm.link1)
+    _check_link("arm.link2", cfg.arm.link2)
+
+    r = cfg.rotors
+    n = len(r.angles_deg)
+    if not 4 <= n <= MAX_ROTORS:
+        _fail("rotors.angles_deg", r.angles_deg, f"need 4 to {MAX_ROTORS} rotors for thrust, roll, pitch and yaw")
+    if len(r.spin) != n:
+        _fail("rotors.spin", r.spin, f"needs one sign per rotor ({n} in rotors.angles_deg)")
+    if r.thrust_max <= r.thrust_min:
+        _fail("rotors.thrust_max", r.thrust_max, f"must exceed rotors.thrust_min = {r.thrust_min} N")
+    from aeromanip.model.rotors import allocation_matrix, hexacopter_positions
+
+    B = allocation_matrix(hexacopter_positions(r.radius, r.angles_deg), r.spin, r.yaw_moment_coefficient)
+    if np.linalg.matrix_rank(B, tol=1e-9) < 4:
+        _fail("rotors.angles_deg", r.angles_deg, "layout (with rotors.spin and yaw_moment_coefficient) cannot produce independent thrust, roll, pitch and yaw")
+
+    g = cfg.environment.gravity
+    m_empty = cfg.body.mass + cfg.arm.link1.mass + cfg.arm.link2.mass
+    m_full = m_empty + cfg.load.mass
+    if n * r.thrust_max <= m_full * g:
+        _fail(
+            "rotors.thrust_max",
+            r.thrust_max,
+            f"{n} rotors x {r.thrust_max:g} N = {n * r.thrust_max:.4g} N cannot hold the vehicle's "
+            f"weight with its load ({m_full * g:.4g} N) in hover",
+        )
+    if n * r.thrust_min >= m_empty * g and g > 0:
+        _fail(
+            "rotors.thrust_min",
+            r.thrust_min,
+            f"{n} rotors x {r.thrust_min:g} N = {n * r.thrust_min:.4g} N exceeds the vehicle's weight "
+            f"({m_empty * g:.4g} N): it cannot hover",
+        )
+    s = cfg.simulation
+    if s.duration < s.dt:
+        _fail("simulation.duration", s.duration, f"must be at least one step (simulation.dt = {s.dt} s)")
+
+
+# ---------------------------------------------------------------- entry points
+
+
+def config_from_document(doc: Mapping[str, Any]) -> Config:
+    """Validate a complete document (all required keys present) into a resolved Config."""
+    cfg = resolve_defaults(build(Config, doc))
+    validate_physics(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Config:
+    """The packaged paper configuration, with a user file merged over it and overrides applied.
+
+    >>> load_config(overrides=["body.mass=3.5"]).body.mass
+    3.5
+    """
+    doc = default_document()
+    if path is not None:
+        doc = merge(doc, read_toml(path))
+    doc = apply_overrides(doc, overrides)
+    return config_from_document(doc)
+
+
+def to_document(obj: Any) -> Any:
+    """A Config (or section) as plain dicts/lists, ready to write as TOML or JSON."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_document(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple):
+        return [to_document(v) for v in obj]
+    return obj
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return str(v)
+
+
+def to_toml(obj: Any) -> str:
+    """Serialise a Config as TOML that :func:`load_config` reads back to an equal Config."""
+    doc = to_document(obj)
+    lines: list[str] = []
+
+    def emit(table: Mapping[str, Any], name: str) -> None:
+        scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
+        subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
+        if name and scalars:
+            lines.append(f"[{name}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        if name and scalars:
+            lines.append("")
+        for k, v in subtables.items():
+            emit(v, f"{name}.{k}" if name else k)
+
+    emit(doc, "")
+    return "\n".join(lines)

@@ -1,0 +1,124 @@
+"""The configuration schema: frozen dataclasses with units and constraints in field metadata.
+
+The loader (:mod:`aeromanip.config.loader`) walks these classes to validate a TOML document, so
+the schema is the single place that says which keys exist, their types, units and bounds.
+A field with a ``None`` default is optional and gets a documented physical default when built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+
+
+def spec(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
+    """Field metadata: ``unit``, a one-line ``doc``, a scalar ``check`` applied to every
+    element (``"positive"``, ``"nonnegative"``, ``"sign"``) and a required list ``length``."""
+    return {"unit": unit, "doc": doc, "check": check, "length": length}
+
+
+def _f(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
+    """A required field: its value comes from the TOML document (``paper.toml`` holds them all)."""
+    return field(metadata=spec(unit, doc, check, length))
+
+
+def _opt(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
+    """An optional field: ``None`` means the documented physical default in its doc."""
+    return field(default=None, metadata=spec(unit, doc, check, length))
+
+
+def _section(doc: str) -> Any:
+    return field(metadata=spec("", doc))
+
+
+@dataclass(frozen=True)
+class Environment:
+    gravity: float = _f("m/s^2", "gravitational acceleration (world -z)", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Body:
+    mass: float = _f("kg", "multirotor body mass m_h", "positive")
+    inertia: Mat3 = _f(
+        "kg m^2", "body inertia about O_h in body axes, symmetric positive definite", length=3
+    )
+
+
+@dataclass(frozen=True)
+class Rotors:
+    radius: float = _f("m", "distance d from O_h to each rotor axis", "positive")
+    angles_deg: tuple[float, ...] = _f("deg", "rotor azimuths from +x_b (Eq. 7)")
+    spin: tuple[int, ...] = _f("-", "sign of each rotor's yaw reaction torque (Eq. 7)", "sign")
+    yaw_moment_coefficient: float = _f(
+        "m", "c = gamma_d / gamma_t, yaw torque per newton of thrust", "nonnegative"
+    )
+    thrust_min: float = _f("N", "lower thrust bound per rotor", "nonnegative")
+    thrust_max: float = _f("N", "upper thrust bound per rotor", "positive")
+    time_constant: float = _f("s", "first-order rotor lag (0: none)", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float = _f("kg", "link mass m_i", "positive")
+    length: float = _f("m", "link length l_i", "positive")
+    com: float | None = _opt("m", "joint to link centre of mass l_ci (default l_i / 2)", "nonnegative")
+    inertia: Vec3 | None = _opt(
+        "kg m^2",
+        "principal inertia about the link CoM in link axes [joint axis, along link, normal] "
+        "(default slender rod [m l^2/12, 0, m l^2/12])",
+        "nonnegative",
+        length=3,
+    )
+
+
+@dataclass(frozen=True)
+class Arm:
+    pivot: Vec3 = _f("m", "joint 1 position in body axes (Eq. 10: 0)", length=3)
+    torque_limit: tuple[float, float] = _f("N m", "joint torque limits", "positive", length=2)
+    link1: Link = _section("first link (at the pivot)")
+    link2: Link = _section("second link (carries the gripper)")
+
+
+@dataclass(frozen=True)
+class Load:
+    mass: float = _f("kg", "point mass of the object, at the end effector once grasped", "nonnegative")
+    attached: bool = _f("-", "whether the load is carried from the start")
+
+
+@dataclass(frozen=True)
+class Drag:
+    linear: float = _f("N s/m", "translational drag F = -c (v - v_wind)", "nonnegative")
+    angular: float = _f("N m s", "rotational drag tau = -c omega", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Simulation:
+    dt: float = _f("s", "physics step (RK4)", "positive")
+    duration: float = _f("s", "simulated time", "positive")
+
+
+@dataclass(frozen=True)
+class Initial:
+    position: Vec3 = _f("m", "O_h in world axes", length=3)
+    velocity: Vec3 = _f("m/s", "velocity of O_h, world axes", length=3)
+    attitude_deg: Vec3 = _f("deg", "roll, pitch, yaw (Z-Y-X)", length=3)
+    rate: Vec3 = _f("rad/s", "body rate, body axes", length=3)
+    theta_deg: tuple[float, float] = _f("deg", "joint angles", length=2)
+    theta_rate_deg: tuple[float, float] = _f("deg/s", "joint rates", length=2)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A vehicle (body, rotors, arm, load), its environment and the simulation settings."""
+
+    environment: Environment = _section("environment")
+    body: Body = _section("multirotor body")
+    rotors: Rotors = _section("rotors")
+    arm: Arm = _section("2-DoF arm")
+    load: Load = _section("object to grasp")
+    drag: Drag = _section("aerodynamic drag")
+    simulation: Simulation = _section("simulation settings")
+    initial: Initial = _section("initial state")

@@ -1,0 +1,145 @@
+"""Rotors: allocation (Eq. 7), thrust bounds, first-order lag, inverse allocation with saturation.
+
+Every rotor pushes along +z_b with thrust ``f_i`` at position ``r_i`` (body axes) and reacts on
+the body with a yaw moment ``s_i c f_i`` (``s_i = +-1``, ``c = gamma_d / gamma_t`` in m). The wrench
+about O_h is ``[f_tot, tau] = B f`` with the columns ``B[:, i] = [1, y_i, -x_i, s_i c]``: the
+torque of a thrust ``f e3`` at ``r`` is ``r x f e3 = f [y, -x, 0]``. For the paper's hexacopter
+(motors at -30, -90, -150, 150, 90, 30 deg, radius d, ``s = -1, +1, ...``) this is Eq. 7 exactly;
+any other layout (quadrotor, octorotor) follows from its positions and spin signs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aeromanip._jit import kernel
+
+from aeromanip.model.layout import (
+    MAX_ROTORS,
+    P_ALLOC,
+    P_ALLOC_PINV,
+    P_F_MAX,
+    P_F_MIN,
+    P_N_ROT,
+    P_T_ROT,
+)
+
+
+def allocation_matrix(positions: np.ndarray, spins: np.ndarray, c_yaw: float) -> np.ndarray:
+    """Eq. 7 from geometry: the 4 x n matrix mapping rotor thrusts (N) to ``[f_tot, tau]``."""
+    positions = np.asarray(positions, dtype=float)
+    n = positions.shape[0]
+    B = np.empty((4, n))
+    B[0] = 1.0
+    B[1] = positions[:, 1]
+    B[2] = -positions[:, 0]
+    B[3] = np.asarray(spins, dtype=float) * c_yaw
+    return B
+
+
+def hexacopter_positions(radius: float, angles_deg: np.ndarray) -> np.ndarray:
+    """Rotor positions (n x 3, m) on a circle of ``radius`` at ``angles_deg`` from +x_b."""
+    a = np.radians(np.asarray(angles_deg, dtype=float))
+    return np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros_like(a)])
+
+
+@kernel
+def rotor_wrench(f, par: np.ndarray, i0: int = 0) -> tuple[float, tuple[float, float, float]]:
+    """Eq. 7: ``[f_tot, tau] = B f`` for the thrusts ``f[i0:i0 + n]``: ``(f_tot (N), tau (N m))``."""
+    n = int(par[P_N_ROT])
+    f_tot = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for i in range(n):
+        fi = f[i0 + i]
+        f_tot += fi
+        tx += par[P_ALLOC + MAX_ROTORS + i] * fi
+        ty += par[P_ALLOC + 2 * MAX_ROTORS + i] * fi
+        tz += par[P_ALLOC + 3 * MAX_ROTORS + i] * fi
+    return f_tot, (tx, ty, tz)
+
+
+@kernel
+def clip_thrust(f: float, par: np.ndarray) -> float:
+    """Rotor thrust bound ``f_min <= f <= f_max`` (N)."""
+    return min(par[P_F_MAX], max(par[P_F_MIN], f))
+
+
+@kernel
+def rotor_lag_rate(f: float, f_cmd: float, par: np.ndarray) -> float:
+    """First-order rotor lag ``f_dot = (clip(f_cmd) - f) / T`` (N/s); 0 when ``T = 0``."""
+    tau = par[P_T_ROT]
+    if tau <= 0.0:
+        return 0.0
+    return (clip_thrust(f_cmd, par) - f) / tau
+
+
+@kernel
+def _largest_feasible_step(f: np.ndarray, d: np.ndarray, n: int, lo: float, hi: float) -> float:
+    """Largest ``s`` in [0, 1] with ``lo <= f + s d <= hi`` elementwise (``f`` itself feasible)."""
+    s = 1.0
+    for i in range(n):
+        if d[i] > 1e-15:
+            s = min(s, (hi - f[i]) / d[i])
+        elif d[i] < -1e-15:
+            s = min(s, (lo - f[i]) / d[i])
+    return max(0.0, s)
+
+
+@kernel
+def allocate(wrench: np.ndarray, par: np.ndarray, f: np.ndarray, tmp: np.ndarray) -> int:
+    """Inverse of Eq. 7 with thrust bounds: rotor thrusts ``f`` (N) for ``[f_tot, tau]``.
+
+    Strategy (prioritised, direction-preserving, closed form; never exceeds the bounds):
+
+    1. collective thrust first: ``f_tot`` is clipped to ``[n f_min, n f_max]`` and distributed by
+       the pseudo-inverse ``B^+ = B^T (B B^T)^-1`` (uniform for a symmetric layout);
+    2. then roll and pitch torque: their pseudo-inverse thrust change is added, scaled down by the
+       largest factor in [0, 1] that keeps every rotor within bounds (direction kept);
+    3. then yaw torque, scaled the same way in what room is left;
+    4. a final clip guards against layouts whose collective distribution is already out of bounds.
+
+    So under saturation the vehicle gives up yaw first, then roll/pitch magnitude (never their
+    direction), and keeps collective thrust. ``tmp`` is scratch of length >= n_rotors.
+    Returns a bit mask of what was given up: 1 collective clipped, 2 roll/pitch scaled,
+    4 yaw scaled, 8 final clip applied (0 when the wrench was met exactly).
+    """
+    n = int(par[P_N_ROT])
+    lo = par[P_F_MIN]
+    hi = par[P_F_MAX]
+    flags = 0
+    ft = wrench[0]
+    if ft < n * lo:
+        ft = n * lo
+        flags |= 1
+    elif ft > n * hi:
+        ft = n * hi
+        flags |= 1
+    for i in range(n):
+        f[i] = par[P_ALLOC_PINV + 4 * i] * ft
+    # roll/pitch
+    for i in range(n):
+        row = P_ALLOC_PINV + 4 * i
+        tmp[i] = par[row + 1] * wrench[1] + par[row + 2] * wrench[2]
+    s = _largest_feasible_step(f, tmp, n, lo, hi)
+    if s < 1.0:
+        flags |= 2
+    for i in range(n):
+        f[i] += s * tmp[i]
+    # yaw
+    for i in range(n):
+        tmp[i] = par[P_ALLOC_PINV + 4 * i + 3] * wrench[3]
+    s = _largest_feasible_step(f, tmp, n, lo, hi)
+    if s < 1.0:
+        flags |= 4
+    for i in range(n):
+        f[i] += s * tmp[i]
+    for i in range(n):
+        fc = min(hi, max(lo, f[i]))
+        if math.fabs(fc - f[i]) > 1e-12:
+            flags |= 8
+        f[i] = fc
+    return flags
