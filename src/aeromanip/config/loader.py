@@ -30,13 +30,17 @@ from aeromanip.model.layout import MAX_ROTORS
 class ConfigError(ValueError):
     """A configuration problem, described in one line (field, value, reason)."""
 
+    def __init__(self, message: str) -> None:
+        # a key, value or file name with a line break must not split the one-line message
+        super().__init__(message.replace("\r", "\\r").replace("\n", "\\n"))
+
 
 def _fmt(value: Any) -> str:
     if isinstance(value, str):
         return repr(value)
     if isinstance(value, bool):
         return "true" if value else "false"
-    return str(list(value)) if isinstance(value, tuple) else str(value)
+    return str(to_document(value)) if isinstance(value, tuple) else str(value)
 
 
 def _fail(path: str, value: Any, reason: str) -> typing.NoReturn:
@@ -151,6 +155,13 @@ def _check_scalar(path: str, value: Any, check: str | None, unit: str) -> None:
 def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     """Convert a TOML value to the field type ``tp``, checking type, length and bounds."""
     origin = typing.get_origin(tp)
+    if tp is str:
+        choices = meta.get("choices") or ()
+        if not isinstance(value, str):
+            _fail(path, value, "expected a string" + (f" (one of {', '.join(choices)})" if choices else ""))
+        if choices and value not in choices:
+            _fail(path, value, f"must be one of {', '.join(choices)}")
+        return value
     if tp is bool:
         if not isinstance(value, bool):
             _fail(path, value, "expected true or false")
@@ -182,7 +193,7 @@ def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
         inner_meta = dict(meta)
         inner_meta["length"] = None
         return tuple(
-            _convert(f"{path}[{i}]", v, t, inner_meta) for i, (v, t) in enumerate(zip(value, elem_types))
+            _convert(f"{path}[{i}]", v, t, inner_meta) for i, (v, t) in enumerate(zip(value, elem_types, strict=True))
         )
     _fail(path, value, f"unsupported type {tp}")
 
@@ -216,19 +227,28 @@ def build(cls: type, raw: Any, prefix: str = "") -> Any:
 # ---------------------------------------------------------------- defaults and physics
 
 
-def _resolve_link(link: Link) -> Link:
+def _resolve_link(path: str, link: Link) -> Link:
     com = link.length / 2.0 if link.com is None else link.com
     inertia = link.inertia
     if inertia is None:
-        jt = link.mass * link.length**2 / 12.0
+        jt = link.mass * link.length * link.length / 12.0
+        if not math.isfinite(jt):
+            _fail(f"{path}.length", link.length, "too large: the default link inertia m l^2 / 12 overflows")
         inertia = (jt, 0.0, jt)
     return dataclasses.replace(link, com=com, inertia=inertia)
 
 
 def resolve_defaults(cfg: Config) -> Config:
     """Fill every optional field with its documented default (link CoM, slender-rod inertia)."""
-    arm = dataclasses.replace(cfg.arm, link1=_resolve_link(cfg.arm.link1), link2=_resolve_link(cfg.arm.link2))
+    arm = dataclasses.replace(
+        cfg.arm,
+        link1=_resolve_link("arm.link1", cfg.arm.link1),
+        link2=_resolve_link("arm.link2", cfg.arm.link2),
+    )
     return dataclasses.replace(cfg, arm=arm)
+
+
+_TRIANGLE = "principal moments violate the triangle inequality (no real body has them)"
 
 
 def _check_link(path: str, link: Link) -> None:
@@ -238,7 +258,7 @@ def _check_link(path: str, link: Link) -> None:
     a, b, c = link.inertia
     # principal moments of a real body satisfy the triangle inequalities
     if a + b < c - 1e-12 or b + c < a - 1e-12 or a + c < b - 1e-12:
-        _fail(f"{path}.inertia", link.inertia, "principal moments violate the triangle inequality (no real body has them)")
+        _fail(f"{path}.inertia", link.inertia, _TRIANGLE)
 
 
 def validate_physics(cfg: Config) -> None:
@@ -248,10 +268,12 @@ def validate_physics(cfg: Config) -> None:
         _fail("body.inertia", cfg.body.inertia, "must be symmetric")
     eig = np.linalg.eigvalsh(J)
     if eig.min() <= 0:
-        _fail("body.inertia", cfg.body.inertia, f"must be positive definite (smallest eigenvalue {eig.min():.4g} kg m^2)")
+        _fail(
+            "body.inertia", cfg.body.inertia, f"must be positive definite (smallest eigenvalue {eig.min():.4g} kg m^2)"
+        )
     a, b, c = np.sort(eig)
     if a + b < c * (1 - 1e-9):
-        _fail("body.inertia", cfg.body.inertia, "principal moments violate the triangle inequality (no real body has them)")
+        _fail("body.inertia", cfg.body.inertia, _TRIANGLE)
     _check_link("arm.link1", cfg.arm.link1)
     _check_link("arm.link2", cfg.arm.link2)
 
@@ -267,7 +289,12 @@ def validate_physics(cfg: Config) -> None:
 
     B = allocation_matrix(hexacopter_positions(r.radius, r.angles_deg), r.spin, r.yaw_moment_coefficient)
     if np.linalg.matrix_rank(B, tol=1e-9) < 4:
-        _fail("rotors.angles_deg", r.angles_deg, "layout (with rotors.spin and yaw_moment_coefficient) cannot produce independent thrust, roll, pitch and yaw")
+        _fail(
+            "rotors.angles_deg",
+            r.angles_deg,
+            "layout (with rotors.spin and yaw_moment_coefficient) cannot produce independent "
+            "thrust, roll, pitch and yaw",
+        )
 
     g = cfg.environment.gravity
     m_empty = cfg.body.mass + cfg.arm.link1.mass + cfg.arm.link2.mass

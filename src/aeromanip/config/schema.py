@@ -14,15 +14,20 @@ Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 
 
-def spec(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
+def spec(
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+) -> Any:
     """Field metadata: ``unit``, a one-line ``doc``, a scalar ``check`` applied to every
-    element (``"positive"``, ``"nonnegative"``, ``"sign"``) and a required list ``length``."""
-    return {"unit": unit, "doc": doc, "check": check, "length": length}
+    element (``"positive"``, ``"nonnegative"``, ``"sign"``), a required list ``length`` and,
+    for strings, the allowed ``choices``."""
+    return {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices}
 
 
-def _f(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
+def _f(
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+) -> Any:
     """A required field: its value comes from the TOML document (``paper.toml`` holds them all)."""
-    return field(metadata=spec(unit, doc, check, length))
+    return field(metadata=spec(unit, doc, check, length, choices))
 
 
 def _opt(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
@@ -111,6 +116,47 @@ class Initial:
 
 
 @dataclass(frozen=True)
+class PositionGains:
+    kp: Vec3 = _f("1/s^2", "proportional gains, world x, y, z (Eq. 13)", "nonnegative", length=3)
+    kd: Vec3 = _f("1/s", "derivative gains on the velocity error", "nonnegative", length=3)
+    ki: Vec3 = _f("1/s^3", "integral gains", "nonnegative", length=3)
+    integral_limit: Vec3 = _f("m/s^2", "anti-windup: largest |ki * integral| per axis", "nonnegative", length=3)
+    tilt_max_deg: float = _f("deg", "tilt limit of the desired thrust direction", "positive")
+    min_vertical_accel: float = _f("m/s^2", "lowest vertical desired acceleration (thrust kept upward)", "positive")
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    k1: Vec3 = _f("1/s", "backstepping K1 (diagonal, Eq. 26)", "positive", length=3)
+    k2: Vec3 = _f("N m s", "backstepping K2 (diagonal, Eq. 36)", "positive", length=3)
+    rate_filter_wn: float = _f("rad/s", "Eq. 38 command filter natural frequency", "positive")
+    rate_filter_xi: float = _f("-", "Eq. 38 command filter damping ratio", "positive")
+    quat_filter_wn: float = _f("rad/s", "Eq. 39 quaternion filter natural frequency", "positive")
+    quat_filter_xi: float = _f("-", "Eq. 39 quaternion filter damping ratio", "positive")
+    use_jdot: bool = _f("-", "keep the J_dot terms of Eq. 31/36 (false: ablation)")
+    use_tau_arm_ff: bool = _f("-", "keep the -tau_arm feed-forward of Eq. 36 (false: ablation)")
+    use_rate_filter: bool = _f("-", "omega_c_dot from the Eq. 38 filter (false: omega_c_dot = 0)")
+    use_quat_filter: bool = _f("-", "q_d, omega_d from the Eq. 39 filter (false: q_d = q_d^o, omega_d = 0)")
+
+
+@dataclass(frozen=True)
+class ArmGains:
+    kp: float = _f("1/s^2", "computed-torque proportional gain", "positive")
+    kd: float = _f("1/s", "computed-torque derivative gain", "positive")
+
+
+@dataclass(frozen=True)
+class Control:
+    controller: str = _f("-", "attitude law", choices=("backstepping", "pd"))
+    attitude_rate: float = _f("Hz", "attitude and arm update rate (zero-order hold)", "positive")
+    position_rate: float = _f("Hz", "position loop update rate (zero-order hold)", "positive")
+    knows_load: bool = _f("-", "whether the controller's model includes a grasped load")
+    position: PositionGains = _section("position loop (PID)")
+    attitude: AttitudeGains = _section("attitude loop (backstepping; the PD gains are derived from it)")
+    arm: ArmGains = _section("arm computed-torque control")
+
+
+@dataclass(frozen=True)
 class Config:
     """A vehicle (body, rotors, arm, load), its environment and the simulation settings."""
 
@@ -122,3 +168,4 @@ class Config:
     drag: Drag = _section("aerodynamic drag")
     simulation: Simulation = _section("simulation settings")
     initial: Initial = _section("initial state")
+    control: Control = _section("controllers")

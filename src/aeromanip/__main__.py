@@ -1,0 +1,3 @@
+from aeromanip.cli.main import main
+
+raise SystemExit(main())

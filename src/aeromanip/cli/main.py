@@ -1,0 +1,60 @@
+"""The ``aeromanip`` command line: one sub-command per job, bad input as one line and exit 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from aeromanip import __version__
+from aeromanip.cli import inspect_cmd
+from aeromanip.config.loader import ConfigError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``aeromanip inspect: error: ... (see --help)``."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def add_config_arguments(p: argparse.ArgumentParser) -> None:
+    """``--config FILE`` and repeatable ``--set section.key=value``, as on every command."""
+    p.add_argument("--config", metavar="FILE", help="TOML file merged over the packaged paper.toml")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one field, e.g. --set body.mass=3.5 --set arm.link1.length=0.35",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="aeromanip",
+        description="Modelling, control and simulation of aerial manipulators.",
+    )
+    parser.add_argument("--version", action="version", version=f"aeromanip {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True  # no command is a usage error (one line on stderr, exit 2)
+    inspect_cmd.register(sub, add_config_arguments)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except ConfigError as exc:
+        sys.stderr.write(f"aeromanip {args.command}: error: {exc}\n")
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
