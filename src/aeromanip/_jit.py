@@ -1,20 +1,26 @@
-"""The two ways the compiled core is compiled.
+"""How the compiled core is compiled.
 
-``kernel``: small pure helpers over scalars, tuples and arrays. They are inlined into their
-callers at numba-IR level: a numba-to-numba call that builds array views costs tens of
-nanoseconds (view construction and reference counting), more than the arithmetic inside.
+``kernel``: small pure helpers over scalars, tuples and arrays (quaternion algebra, mass
+properties, the plant's terms). They are inlined into their callers at numba-IR level, so the
+plant derivative is one flat function that LLVM optimises as a whole.
 
-``entry``: functions called from Python or forming a loop body (a plant derivative, an
-integrator step, a rollout). Cached on disk so that a warm start does not recompile.
+``block``: larger units called once per controller update (a position-loop update, a filter
+step, an allocation). Compiled as separate functions: inlining them too would multiply compile
+time (measured 22 s against 7 s for one control update) for no measurable gain, since a call
+between compiled functions without the runtime costs a few nanoseconds.
 
-Both are compiled without numba's runtime (``_nrt=False``): the core never allocates, and
+``entry``: functions called from Python or forming a loop (a plant derivative, an integrator
+step, a rollout, a simulation). Cached on disk, so a warm start does not recompile.
+
+All are compiled without numba's runtime (``_nrt=False``): the core never allocates, and
 without the runtime the compiler refuses any code that would, so "allocation-free in the step"
 is checked at compile time. It also drops the atomic reference counting on array arguments,
-which measured 40 % of a plant evaluation (175 ns -> 108 ns, bench/bench_plant.py). Both run
-as plain Python under ``NUMBA_DISABLE_JIT=1``.
+which measured 40 % of a plant evaluation (175 ns -> 108 ns). All run as plain Python under
+``NUMBA_DISABLE_JIT=1``.
 """
 
 from numba import njit
 
 kernel = njit(cache=True, inline="always", _nrt=False)
+block = njit(cache=True, _nrt=False)
 entry = njit(cache=True, _nrt=False)

@@ -27,9 +27,9 @@ import numpy as np
 
 from aeromanip._jit import kernel
 from aeromanip.model.layout import (
+    P_J_HEXA,
     P_JC1,
     P_JC2,
-    P_J_HEXA,
     P_L1,
     P_L2,
     P_LC1,

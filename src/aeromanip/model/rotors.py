@@ -14,8 +14,7 @@ import math
 
 import numpy as np
 
-from aeromanip._jit import kernel
-
+from aeromanip._jit import block, kernel
 from aeromanip.model.layout import (
     MAX_ROTORS,
     P_ALLOC,
@@ -89,7 +88,7 @@ def _largest_feasible_step(f: np.ndarray, d: np.ndarray, n: int, lo: float, hi: 
     return max(0.0, s)
 
 
-@kernel
+@block
 def allocate(wrench: np.ndarray, par: np.ndarray, f: np.ndarray, tmp: np.ndarray) -> int:
     """Inverse of Eq. 7 with thrust bounds: rotor thrusts ``f`` (N) for ``[f_tot, tau]``.
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import entry
-
 from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_F, X_Q
 from aeromanip.model.rotors import clip_thrust
 from aeromanip.quat import normalize_inplace
