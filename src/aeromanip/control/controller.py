@@ -1,0 +1,216 @@
+"""The controller as the simulation loop calls it: position, attitude and arm updates.
+
+Each update reads a measurement ``y`` in the plant's state layout (position, velocity,
+attitude, rate, joint angles and rates; a simulation may add sensor noise to it), the
+controller's model ``mpar``, its gains ``cpar`` and its state ``cst`` (layout.py). The loop calls
+:func:`position_update` every ``C_DT_POS`` and :func:`attitude_update` and :func:`arm_update`
+every ``C_DT_ATT``; outputs are held between updates (zero-order hold).
+
+Initialisation is consistent: the first attitude update starts both command filters at their
+inputs (``omega_c = omega_c^o``, ``omega_c_dot = 0``, ``q_d = q_d^o``, ``omega_d = 0``), so that
+no filter transient is injected at start-up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromanip._jit import block, entry, kernel
+from aeromanip.control.arm_control import computed_torque, joint_reference
+from aeromanip.control.attitude import (
+    attitude_error,
+    backstepping_torque,
+    error_rate,
+    pd_torque,
+    virtual_rate,
+)
+from aeromanip.control.filters import quat_filter_step, rate_filter_step
+from aeromanip.control.layout import (
+    C_DT_ATT,
+    C_DT_POS,
+    C_K1,
+    C_K2,
+    C_KD_ARM,
+    C_KD_ATT,
+    C_KIND,
+    C_KP_ARM,
+    C_KP_ATT,
+    C_PHI_RATE,
+    C_USE_JDOT,
+    C_USE_QUAT_FILTER,
+    C_USE_RATE_FILTER,
+    C_USE_TAU_ARM_FF,
+    C_WN_QUAT,
+    C_XI_QUAT,
+    KIND_BACKSTEPPING,
+    S_FTOT,
+    S_INIT,
+    S_QD,
+    S_QD_RAW,
+    S_WC,
+    S_WC_DOT,
+    S_WD,
+    S_WD_DOT,
+)
+from aeromanip.control.position import position_control
+from aeromanip.model.arm import (
+    arm_com,
+    arm_gravity_torque,
+    arm_mass,
+    arm_position_partials,
+    arm_positions,
+    arm_trig,
+    inertia_partials,
+    inertia_rate,
+    inertia_total,
+)
+from aeromanip.model.layout import P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
+from aeromanip.model.linalg import mat_from_array, vec3
+from aeromanip.model.rotors import allocate
+from aeromanip.quat import quat, rotmat
+
+
+def make_controller_state() -> np.ndarray:
+    """A fresh controller state (filters are initialised by the first attitude update)."""
+    from aeromanip.control.layout import N_CST
+
+    return np.zeros(N_CST)
+
+
+@block
+def position_update(y: np.ndarray, ref: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray) -> None:
+    """Position loop update (Eq. 13-18 corrected); holds ``f_tot`` and ``q_d^o`` in ``cst``.
+
+    ``ref``: ``[p_ref (3), v_ref (3), a_ref (3), yaw_ref]`` in world axes (m, m/s, m/s^2, rad)."""
+    m_tot = mpar[P_M_HEXA] + arm_mass(mpar)
+    f_tot, qd_raw = position_control(
+        vec3(y, X_P),
+        vec3(y, X_V),
+        vec3(ref, 0),
+        vec3(ref, 3),
+        vec3(ref, 6),
+        ref[9],
+        quat(y, X_Q),
+        m_tot,
+        mpar[P_G],
+        cpar,
+        cst,
+        cpar[C_DT_POS],
+    )
+    cst[S_FTOT] = f_tot
+    for k in range(4):
+        cst[S_QD_RAW + k] = qd_raw[k]
+
+
+@kernel
+def _desired_attitude(cpar: np.ndarray, cst: np.ndarray):
+    """The filtered ``(q_d, omega_d, omega_d_dot)`` for this update; advances the Eq. 39 filter."""
+    qd_raw = quat(cst, S_QD_RAW)
+    if cpar[C_USE_QUAT_FILTER] == 0.0:
+        return qd_raw, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    if cst[S_INIT] == 0.0:
+        for k in range(4):
+            cst[S_QD + k] = qd_raw[k]
+        for k in range(3):
+            cst[S_WD + k] = 0.0
+            cst[S_WD_DOT + k] = 0.0
+    qd = quat(cst, S_QD)
+    wd = vec3(cst, S_WD)
+    wd_dot = vec3(cst, S_WD_DOT)
+    qn, wn, wdn = quat_filter_step(qd, wd, qd_raw, cpar[C_WN_QUAT], cpar[C_XI_QUAT], cpar[C_DT_ATT])
+    for k in range(4):
+        cst[S_QD + k] = qn[k]
+    for k in range(3):
+        cst[S_WD + k] = wn[k]
+        cst[S_WD_DOT + k] = wdn[k]
+    return qd, wd, wd_dot
+
+
+@block
+def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray):
+    """The attitude law's torque (body axes, N m) for the measurement ``y``; advances filters."""
+    q = quat(y, X_Q)
+    w = vec3(y, X_W)
+    qd, wd, wd_dot = _desired_attitude(cpar, cst)
+    qe = attitude_error(q, qd)
+    if int(cpar[C_KIND]) != KIND_BACKSTEPPING:
+        cst[S_INIT] = 1.0
+        return pd_torque(qe, error_rate(qe, w, wd), mat_from_array(cpar, C_KP_ATT), mat_from_array(cpar, C_KD_ATT))
+    k1 = vec3(cpar, C_K1)
+    wco = virtual_rate(qe, wd, k1)
+    if cpar[C_USE_RATE_FILTER] == 0.0:
+        wc = wco
+        wc_dot = (0.0, 0.0, 0.0)
+    else:
+        if cst[S_INIT] == 0.0:
+            for k in range(3):
+                cst[S_WC + k] = wco[k]
+                cst[S_WC_DOT + k] = 0.0
+        wc = vec3(cst, S_WC)
+        wc_dot = vec3(cst, S_WC_DOT)
+        phi = (cpar[C_PHI_RATE], cpar[C_PHI_RATE + 1], cpar[C_PHI_RATE + 2], cpar[C_PHI_RATE + 3])
+        for k in range(3):
+            x1, x2 = rate_filter_step(cst[S_WC + k], cst[S_WC_DOT + k], wco[k], phi)
+            cst[S_WC + k] = x1
+            cst[S_WC_DOT + k] = x2
+    cst[S_INIT] = 1.0
+    th = (y[X_TH], y[X_TH + 1])
+    thd = (y[X_THD], y[X_THD + 1])
+    trig = arm_trig(th)
+    rho = arm_positions(trig, mpar)
+    J = inertia_total(trig, mpar, rho)
+    Jdot = inertia_rate(inertia_partials(trig, mpar, rho, arm_position_partials(trig, mpar)), thd)
+    tau_arm = arm_gravity_torque(rotmat(q), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    return backstepping_torque(
+        qe, w, wc, wc_dot, J, Jdot, tau_arm, vec3(cpar, C_K2), cpar[C_USE_JDOT] != 0.0, cpar[C_USE_TAU_ARM_FF] != 0.0
+    )
+
+
+@block
+def attitude_update(
+    y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, wrench: np.ndarray, f_cmd: np.ndarray,
+    tmp: np.ndarray,
+) -> int:
+    """Attitude update: torque from the selected law, then the bounded allocation (shared by
+    both laws) of ``[f_tot, tau]`` to rotor thrust commands ``f_cmd`` (N). ``wrench`` (4) and
+    ``tmp`` (n_rotors) are scratch. Returns the allocation's saturation flags."""
+    tau = attitude_torque(y, mpar, cpar, cst)
+    wrench[0] = cst[S_FTOT]
+    wrench[1] = tau[0]
+    wrench[2] = tau[1]
+    wrench[3] = tau[2]
+    return allocate(wrench, mpar, f_cmd, tmp)
+
+
+@block
+def arm_update(
+    t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.ndarray, mpar: np.ndarray, cpar: np.ndarray
+) -> tuple[float, float]:
+    """Computed-torque arm update toward the quintic reference through the waypoints, N m."""
+    r0, rd0, rdd0 = joint_reference(t, wp_t, wp_theta, 0)
+    r1, rd1, rdd1 = joint_reference(t, wp_t, wp_theta, 1)
+    return computed_torque(
+        (y[X_TH], y[X_TH + 1]),
+        (y[X_THD], y[X_THD + 1]),
+        (r0, r1),
+        (rd0, rd1),
+        (rdd0, rdd1),
+        quat(y, X_Q),
+        mpar,
+        cpar[C_KP_ARM],
+        cpar[C_KD_ARM],
+    )
+
+
+@entry
+def full_update(
+    t: float, y, ref, wp_t, wp_theta, mpar, cpar, cst, wrench, f_cmd, tmp, tau_j
+) -> int:
+    """Position + attitude + arm + allocation in one call (what one 1 kHz tick costs at most)."""
+    position_update(y, ref, mpar, cpar, cst)
+    flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
+    a, b = arm_update(t, y, wp_t, wp_theta, mpar, cpar)
+    tau_j[0] = a
+    tau_j[1] = b
+    return flags
+
