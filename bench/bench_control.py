@@ -87,7 +87,7 @@ def main() -> None:
     for name in ("backstepping", "pd"):
         cpar = build_cpar(cfg, name)
         cst = make_controller_state()
-        bufs = (np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(2))
+        bufs = (np.zeros(4), np.zeros(n), np.zeros(2 * n), np.zeros(2))
         _loop(100, 10.0, y, ref, wp_t, wp_th, mpar, cpar, cst, *bufs)
         times = []
         for _ in range(args.repeats):

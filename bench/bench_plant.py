@@ -25,12 +25,13 @@ t0 = time.perf_counter()
 import numpy as np
 from aeromanip.config.loader import load_config
 from aeromanip.model.params import build_params, initial_state
-from aeromanip.model.paper_plant import paper_derivative, N_DIST
+from aeromanip.model.paper_plant import N_DIST
+from aeromanip.sim.plants import PLANT_PAPER
 from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
 cfg = load_config()
 par = build_params(cfg)
 x = initial_state(cfg, par)
-rollout_constant(paper_derivative, x, x[17:].copy(), np.zeros(2), np.zeros(N_DIST), par, 1e-3, 10,
+rollout_constant(PLANT_PAPER, x, x[17:].copy(), np.zeros(2), np.zeros(N_DIST), par, 1e-3, 10,
                  make_rk4_buffer(x.size))
 print(time.perf_counter() - t0)
 """
@@ -53,7 +54,8 @@ def main() -> None:
         warm = statistics.median(first_call_seconds(cache) for _ in range(5))
 
     from aeromanip.config.loader import load_config
-    from aeromanip.model.paper_plant import N_DIST, paper_derivative
+    from aeromanip.model.paper_plant import N_DIST
+    from aeromanip.sim.plants import PLANT_PAPER
     from aeromanip.model.params import build_params, initial_state
     from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
 
@@ -66,12 +68,12 @@ def main() -> None:
     dist = np.zeros(N_DIST)
     kbuf = make_rk4_buffer(x0.size)
     dt = 1e-3
-    rollout_constant(paper_derivative, x0.copy(), f_cmd, tau_j, dist, par, dt, 100, kbuf)  # warm-up
+    rollout_constant(PLANT_PAPER, x0.copy(), f_cmd, tau_j, dist, par, dt, 100, kbuf)  # warm-up
     times = []
     for _ in range(args.repeats):
         x = x0.copy()
         t = time.perf_counter()
-        rollout_constant(paper_derivative, x, f_cmd, tau_j, dist, par, dt, args.steps, kbuf)
+        rollout_constant(PLANT_PAPER, x, f_cmd, tau_j, dist, par, dt, args.steps, kbuf)
         times.append(time.perf_counter() - t)
         assert np.all(np.isfinite(x))
     med = statistics.median(times)

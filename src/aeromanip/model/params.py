@@ -74,7 +74,7 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def initial_state(cfg: Config, par: np.ndarray) -> np.ndarray:
-    """The state vector of ``cfg.initial``; rotors start at the thrust that holds hover weight."""
+    """The state vector of ``cfg.initial``; rotors start at the hover trim (:func:`hover_trim`)."""
     ini = cfg.initial
     n = int(par[L.P_N_ROT])
     x = np.zeros(L.state_size(n))
@@ -84,6 +84,24 @@ def initial_state(cfg: Config, par: np.ndarray) -> np.ndarray:
     x[L.X_W : L.X_W + 3] = ini.rate
     x[L.X_TH : L.X_TH + 2] = np.radians(ini.theta_deg)
     x[L.X_THD : L.X_THD + 2] = np.radians(ini.theta_rate_deg)
-    m_tot = par[L.P_M_HEXA] + par[L.P_M1] + par[L.P_M2] + par[L.P_M_LOAD]
-    x[L.X_F : L.X_F + n] = m_tot * par[L.P_G] / n
+    x[L.X_F : L.X_F + n] = hover_trim(x, par)
     return x
+
+
+def hover_trim(x: np.ndarray, par: np.ndarray) -> np.ndarray:
+    """Rotor thrusts (N) that hold the weight and cancel the arm's gravity torque at the state's
+    arm pose and attitude (bounded allocation), so a run starts without a rotor-lag transient."""
+    from aeromanip.model.arm import arm_com, arm_gravity_torque, arm_mass, arm_positions, arm_trig
+    from aeromanip.model.rotors import allocate
+    from aeromanip.quat import rotmat
+
+    n = int(par[L.P_N_ROT])
+    rho = arm_positions(arm_trig(x[L.X_TH : L.X_TH + 2]), par)
+    m_t = arm_mass(par)
+    g = par[L.P_G]
+    R = rotmat(x[L.X_Q : L.X_Q + 4])
+    tau_arm = arm_gravity_torque(R, arm_com(par, rho), m_t, g)
+    wrench = np.array([(par[L.P_M_HEXA] + m_t) * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]])
+    f = np.zeros(n)
+    allocate(wrench, par, f, np.zeros(2 * n))
+    return f

@@ -67,7 +67,7 @@ def mass_properties(cfg: Config, theta: np.ndarray, load_attached: bool | None =
     tau_arm = np.array(arm_gravity_torque(R, tuple(zeta), m_t, g))
     n = int(par[L.P_N_ROT])
     f = np.zeros(n)
-    flags = allocate(np.array([m_tot * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]]), par, f, np.zeros(n))
+    flags = allocate(np.array([m_tot * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]]), par, f, np.zeros(2 * n))
     return MassProperties(
         theta=th,
         load_attached=bool(par[L.P_M_LOAD] > 0),

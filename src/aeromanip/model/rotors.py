@@ -77,9 +77,9 @@ def rotor_lag_rate(f: float, f_cmd: float, par: np.ndarray) -> float:
 
 
 @kernel
-def _largest_feasible_step(f: np.ndarray, d: np.ndarray, n: int, lo: float, hi: float) -> float:
-    """Largest ``s`` in [0, 1] with ``lo <= f + s d <= hi`` elementwise (``f`` itself feasible)."""
-    s = 1.0
+def _largest_feasible_step(f: np.ndarray, d: np.ndarray, n: int, lo: float, hi: float, s_max: float) -> float:
+    """Largest ``s`` in [0, s_max] with ``lo <= f + s d <= hi`` elementwise (``f`` feasible)."""
+    s = s_max
     for i in range(n):
         if d[i] > 1e-15:
             s = min(s, (hi - f[i]) / d[i])
@@ -96,15 +96,18 @@ def allocate(wrench: np.ndarray, par: np.ndarray, f: np.ndarray, tmp: np.ndarray
 
     1. collective thrust first: ``f_tot`` is clipped to ``[n f_min, n f_max]`` and distributed by
        the pseudo-inverse ``B^+ = B^T (B B^T)^-1`` (uniform for a symmetric layout);
-    2. then roll and pitch torque: their pseudo-inverse thrust change is added, scaled down by the
-       largest factor in [0, 1] that keeps every rotor within bounds (direction kept);
-    3. then yaw torque, scaled the same way in what room is left;
+    2. if the minimum-norm solution ``B^+ [f_tot, tau]`` is within bounds it is returned (the
+       wrench is met exactly, flags 0);
+    3. otherwise roll/pitch torque, then yaw torque, are added as far as the bounds allow, each
+       scaled by the largest factor in [0, 1] that keeps every rotor within bounds (direction
+       kept); this alternates a few times, so room that the yaw change frees is given back to
+       roll/pitch before yaw takes more;
     4. a final clip guards against layouts whose collective distribution is already out of bounds.
 
-    So under saturation the vehicle gives up yaw first, then roll/pitch magnitude (never their
-    direction), and keeps collective thrust. ``tmp`` is scratch of length >= n_rotors.
-    Returns a bit mask of what was given up: 1 collective clipped, 2 roll/pitch scaled,
-    4 yaw scaled, 8 final clip applied (0 when the wrench was met exactly).
+    So under saturation the vehicle keeps collective thrust, then roll/pitch direction, and gives
+    up roll/pitch magnitude and yaw as needed, yaw first. ``tmp`` is scratch of length
+    ``>= 2 n_rotors``. Returns a bit mask of what was given up: 1 collective clipped, 2 roll/pitch
+    scaled, 4 yaw scaled, 8 final clip applied (0 when the wrench was met exactly).
     """
     n = int(par[P_N_ROT])
     lo = par[P_F_MIN]
@@ -117,25 +120,36 @@ def allocate(wrench: np.ndarray, par: np.ndarray, f: np.ndarray, tmp: np.ndarray
     elif ft > n * hi:
         ft = n * hi
         flags |= 1
-    for i in range(n):
-        f[i] = par[P_ALLOC_PINV + 4 * i] * ft
-    # roll/pitch
+    d_rp = tmp[0:n]
+    d_y = tmp[n : 2 * n]
+    feasible = True
     for i in range(n):
         row = P_ALLOC_PINV + 4 * i
-        tmp[i] = par[row + 1] * wrench[1] + par[row + 2] * wrench[2]
-    s = _largest_feasible_step(f, tmp, n, lo, hi)
-    if s < 1.0:
+        f[i] = par[row] * ft
+        d_rp[i] = par[row + 1] * wrench[1] + par[row + 2] * wrench[2]
+        d_y[i] = par[row + 3] * wrench[3]
+        fi = f[i] + d_rp[i] + d_y[i]
+        if fi < lo or fi > hi:
+            feasible = False
+    if feasible:
+        for i in range(n):
+            f[i] += d_rp[i] + d_y[i]
+        return flags
+    s_rp = 0.0  # fraction of the roll/pitch change applied so far
+    s_y = 0.0
+    for _ in range(4):
+        s = _largest_feasible_step(f, d_rp, n, lo, hi, 1.0 - s_rp)
+        for i in range(n):
+            f[i] += s * d_rp[i]
+        s_rp += s
+        s = _largest_feasible_step(f, d_y, n, lo, hi, 1.0 - s_y)
+        for i in range(n):
+            f[i] += s * d_y[i]
+        s_y += s
+    if s_rp < 1.0 - 1e-12:
         flags |= 2
-    for i in range(n):
-        f[i] += s * tmp[i]
-    # yaw
-    for i in range(n):
-        tmp[i] = par[P_ALLOC_PINV + 4 * i + 3] * wrench[3]
-    s = _largest_feasible_step(f, tmp, n, lo, hi)
-    if s < 1.0:
+    if s_y < 1.0 - 1e-12:
         flags |= 4
-    for i in range(n):
-        f[i] += s * tmp[i]
     for i in range(n):
         fc = min(hi, max(lo, f[i]))
         if math.fabs(fc - f[i]) > 1e-12:

@@ -1,8 +1,7 @@
 """Fixed-step RK4 over the whole state, compiled (Section III model, any plant).
 
-The plant is passed as a compiled derivative function with the signature of
-:func:`aeromanip.model.paper_plant.paper_derivative`, so the same integrator drives the paper
-plant and later plants. Inputs are held constant over a step (zero-order hold); after each step
+The plant is selected by number (``aeromanip.sim.plants``: ``PLANT_PAPER``, ...), so the same
+integrator drives every plant. Inputs are held constant over a step (zero-order hold); after each step
 the quaternion is renormalised and, for rotors without lag, the thrust state is set to the
 saturated command so that logs show what acted.
 """
@@ -15,6 +14,7 @@ from aeromanip._jit import entry
 from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_F, X_Q
 from aeromanip.model.rotors import clip_thrust
 from aeromanip.quat import normalize_inplace
+from aeromanip.sim.plants import plant_derivative
 
 
 def make_rk4_buffer(nx: int) -> np.ndarray:
@@ -23,24 +23,24 @@ def make_rk4_buffer(nx: int) -> np.ndarray:
 
 
 @entry
-def rk4_step(deriv, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
-    """Advance ``x`` in place by one classical RK4 step of ``dt`` seconds."""
+def rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
+    """Advance ``x`` in place by one classical RK4 step of ``dt`` seconds of plant ``plant``."""
     nx = x.shape[0]
     k1 = kbuf[0]
     k2 = kbuf[1]
     k3 = kbuf[2]
     k4 = kbuf[3]
     xt = kbuf[4]
-    deriv(x, f_cmd, tau_j, dist, par, k1)
+    plant_derivative(plant, x, f_cmd, tau_j, dist, par, k1)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * dt * k1[i]
-    deriv(xt, f_cmd, tau_j, dist, par, k2)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k2)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * dt * k2[i]
-    deriv(xt, f_cmd, tau_j, dist, par, k3)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k3)
     for i in range(nx):
         xt[i] = x[i] + dt * k3[i]
-    deriv(xt, f_cmd, tau_j, dist, par, k4)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k4)
     h6 = dt / 6.0
     for i in range(nx):
         x[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -51,18 +51,21 @@ def rk4_step(deriv, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
 
 
 @entry
-def rollout_constant(deriv, x, f_cmd, tau_j, dist, par, dt, n_steps, kbuf) -> None:
+def rollout_constant(plant, x, f_cmd, tau_j, dist, par, dt, n_steps, kbuf) -> None:
     """``n_steps`` RK4 steps with constant inputs, in place; no Python per step."""
     for _ in range(n_steps):
-        rk4_step(deriv, x, f_cmd, tau_j, dist, par, dt, kbuf)
+        rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf)
 
 
 @entry
-def rollout_open_loop(deriv, x, f_cmds, tau_js, dist, par, dt, kbuf, traj) -> None:
+def rollout_open_loop(plant, x, f_cmds, tau_js, dist, par, dt, kbuf, traj) -> None:
     """Open-loop run: step k uses ``f_cmds[k]`` and ``tau_js[k]``; ``traj[k]`` is the state
     before step k and ``traj[-1]`` the final state (``traj`` has ``len(f_cmds) + 1`` rows)."""
     n_steps = f_cmds.shape[0]
+    nx = x.shape[0]
     for k in range(n_steps):
-        traj[k] = x
-        rk4_step(deriv, x, f_cmds[k], tau_js[k], dist, par, dt, kbuf)
-    traj[n_steps] = x
+        for i in range(nx):
+            traj[k, i] = x[i]
+        rk4_step(plant, x, f_cmds[k], tau_js[k], dist, par, dt, kbuf)
+    for i in range(nx):
+        traj[n_steps, i] = x[i]
