@@ -316,6 +316,32 @@ def validate_physics(cfg: Config) -> None:
     s = cfg.simulation
     if s.duration < s.dt:
         _fail("simulation.duration", s.duration, f"must be at least one step (simulation.dt = {s.dt} s)")
+    _validate_rates(cfg)
+
+
+def _validate_rates(cfg: Config) -> None:
+    """Controller and log rates must be whole fractions of the physics rate (integer step counters)."""
+    dt = cfg.simulation.dt
+    for path, rate in (
+        ("control.attitude_rate", cfg.control.attitude_rate),
+        ("control.position_rate", cfg.control.position_rate),
+        ("simulation.log_rate", cfg.simulation.log_rate),
+    ):
+        steps = 1.0 / (rate * dt)
+        if steps < 1.0 - 1e-9:
+            _fail(path, rate, f"exceeds the physics rate 1/simulation.dt = {1.0 / dt:g} Hz")
+        if abs(steps - round(steps)) > 1e-6 * steps:
+            _fail(path, rate, f"must divide the physics rate {1.0 / dt:g} Hz into a whole number of steps")
+    if cfg.control.position.tilt_max_deg >= 90.0:
+        _fail("control.position.tilt_max_deg", cfg.control.position.tilt_max_deg, "must be below 90 deg")
+    dt_att = round(1.0 / (cfg.control.attitude_rate * dt)) * dt
+    a = cfg.control.attitude
+    if a.quat_filter_wn * dt_att > 0.5:
+        _fail(
+            "control.attitude.quat_filter_wn",
+            a.quat_filter_wn,
+            f"too fast for the attitude rate: w_n dt = {a.quat_filter_wn * dt_att:.3g} > 0.5 (RK4 filter step)",
+        )
 
 
 # ---------------------------------------------------------------- entry points

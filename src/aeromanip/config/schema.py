@@ -30,9 +30,11 @@ def _f(
     return field(metadata=spec(unit, doc, check, length, choices))
 
 
-def _opt(unit: str, doc: str, check: str | None = None, length: int | None = None) -> Any:
-    """An optional field: ``None`` means the documented physical default in its doc."""
-    return field(default=None, metadata=spec(unit, doc, check, length))
+def _opt(
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+) -> Any:
+    """An optional field: ``None`` means the documented default in its doc."""
+    return field(default=None, metadata=spec(unit, doc, check, length, choices))
 
 
 def _section(doc: str) -> Any:
@@ -102,7 +104,28 @@ class Drag:
 @dataclass(frozen=True)
 class Simulation:
     dt: float = _f("s", "physics step (RK4)", "positive")
-    duration: float = _f("s", "simulated time", "positive")
+    duration: float = _f("s", "simulated time (a scenario sets its own)", "positive")
+    log_rate: float = _f("Hz", "rate of the logged time series", "positive")
+    seed: int = _f("-", "seed of sensor noise and gusts (--seed overrides)", "nonnegative")
+    tilt_limit_deg: float = _f("deg", "divergence: tilt beyond this stops the run", "positive")
+    box: float = _f("m", "divergence: |p_x|, |p_y| or |p_z| beyond this stops the run", "positive")
+
+
+@dataclass(frozen=True)
+class Sensors:
+    position: float = _f("m", "position noise, 1 sigma per axis", "nonnegative")
+    velocity: float = _f("m/s", "velocity noise, 1 sigma per axis", "nonnegative")
+    attitude_deg: float = _f("deg", "attitude noise, 1 sigma rotation per axis", "nonnegative")
+    gyro: float = _f("rad/s", "body rate noise, 1 sigma per axis", "nonnegative")
+    encoder_deg: float = _f("deg", "joint angle noise, 1 sigma", "nonnegative")
+    encoder_rate_deg: float = _f("deg/s", "joint rate noise, 1 sigma", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Wind:
+    mean: Vec3 = _f("m/s", "constant wind, world axes", length=3)
+    gust_sigma: float = _f("m/s", "gust (Gauss-Markov turbulence) 1 sigma per axis", "nonnegative")
+    gust_time_constant: float = _f("s", "gust correlation time", "positive")
 
 
 @dataclass(frozen=True)
@@ -169,3 +192,5 @@ class Config:
     simulation: Simulation = _section("simulation settings")
     initial: Initial = _section("initial state")
     control: Control = _section("controllers")
+    sensors: Sensors = _section("sensor noise on what the controllers see")
+    wind: Wind = _section("wind: constant plus gusts")

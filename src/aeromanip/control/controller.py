@@ -173,7 +173,7 @@ def attitude_update(
 ) -> int:
     """Attitude update: torque from the selected law, then the bounded allocation (shared by
     both laws) of ``[f_tot, tau]`` to rotor thrust commands ``f_cmd`` (N). ``wrench`` (4) and
-    ``tmp`` (n_rotors) are scratch. Returns the allocation's saturation flags."""
+    ``tmp`` (2 n_rotors) are scratch. Returns the allocation's saturation flags."""
     tau = attitude_torque(y, mpar, cpar, cst)
     wrench[0] = cst[S_FTOT]
     wrench[1] = tau[0]

@@ -1,13 +1,22 @@
 """The compiled closed-loop simulation: plant at the physics rate, controllers at their rates.
 
-One call runs a whole trajectory inside numba: the plant is integrated by RK4 every ``dt``; the
-position loop runs every ``n_pos`` steps and the attitude loop, allocation and arm control every
-``n_att`` steps, their outputs held in between (zero-order hold); the state is logged every
-``log_every`` steps into a preallocated array. A run that diverges (non-finite state, tilt
-beyond a limit, or O_h leaving a box) stops and reports the cause and the step.
+One call runs a whole trajectory inside numba, without Python per step:
 
-Log channels per row (``log_layout``): time, the state, rotor commands, joint torques, the
-desired attitude the attitude law used, the position reference, the allocation flags.
+* the plant is integrated by RK4 every ``dt`` (rotor lag, thrust bounds, joint torque limits,
+  drag inside the plant derivative);
+* the position loop runs every ``n_pos`` steps and the attitude law, allocation and arm control
+  every ``n_att`` steps, their outputs held in between (zero-order hold);
+* the controllers see a measurement with sensor noise (position, velocity, attitude as a small
+  random rotation, rate, joint angles and rates), drawn from counter-based streams (rng.py), so
+  the same seed gives the same run bit for bit;
+* wind is a constant plus first-order Gauss-Markov gusts per axis (exact discretisation);
+* the grasp event: from the end of the reach motion for ``grasp_window`` seconds, the first step
+  at which the end effector is within the tolerance of the object closes the gripper, once; the
+  load then joins the plant (mass, CoM, inertia) and, if ``knows_load``, the controller's model;
+* every ``log_every`` steps a row of the log (``log_layout``) is written;
+* metrics are accumulated on the fly (``M_*``), so batch runs need no log at all;
+* divergence (non-finite state, tilt beyond a limit, O_h leaving a box) stops the run with its
+  cause and step.
 """
 
 from __future__ import annotations
@@ -16,13 +25,16 @@ import math
 
 import numpy as np
 
-from aeromanip._jit import entry
+from aeromanip._jit import entry, kernel
 from aeromanip.control.controller import arm_update, attitude_update, position_update
 from aeromanip.control.layout import C_DT_ATT, C_DT_POS, C_USE_QUAT_FILTER, S_QD, S_QD_RAW
-from aeromanip.model.layout import P_N_ROT, X_P, X_Q
-from aeromanip.quat import tilt_angle
+from aeromanip.model.arm import arm_positions, arm_trig
+from aeromanip.model.layout import P_M_LOAD, P_N_ROT, X_P, X_Q, X_TH, X_THD, X_V, X_W
+from aeromanip.model.paper_plant import D_WIND
+from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step
 from aeromanip.sim.references import position_reference
+from aeromanip.sim.rng import normal
 
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
 MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controller state
@@ -34,101 +46,269 @@ STATUS_BOX = 3
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "state became non-finite",
-    STATUS_TILT: "tilt exceeded the limit",
-    STATUS_BOX: "left the bounding box",
+    STATUS_TILT: "tilt exceeded simulation.tilt_limit_deg",
+    STATUS_BOX: "position left the box |p| <= simulation.box",
 }
+
+# ---- run settings vector ``sv`` ----
+SV_DT = 0
+SV_N_STEPS = 1
+SV_LOG_EVERY = 2
+SV_MODE = 3
+SV_TILT_LIMIT = 4  # rad
+SV_BOX = 5  # m
+SV_OBJECT = 6  # 3, object position, world, m
+SV_OBJECT_ON = 9  # 1 if the scenario has an object to grasp
+SV_GRASP_TOL = 10  # m
+SV_REACH_END = 11  # s, end of the reach motion
+SV_GRASP_WINDOW = 12  # s, how long after the reach end the gripper may still close
+SV_M_LOAD = 13  # kg
+SV_KNOWS_LOAD = 14  # 1: the controller's model gets the load at the grasp
+SV_NOISE = 15  # 6 sigmas: position m, velocity m/s, attitude rad, gyro rad/s, encoder rad, encoder rate rad/s
+SV_WIND = 21  # 3, mean wind, world, m/s
+SV_GUST_SIGMA = 24  # m/s
+SV_GUST_TAU = 25  # s
+SV_SEED = 26
+N_SV = 27
+
+# ---- metrics vector ----
+M_STATUS = 0
+M_STATUS_STEP = 1
+M_GRASPED = 2
+M_GRASP_TIME = 3  # s, NaN if never
+M_EE_ERROR = 4  # m, end effector to object at the end of the reach (NaN before)
+M_MIN_EE_DIST = 5  # m, closest approach over the run
+M_MAX_TILT = 6  # rad
+M_SUM_SQ_POS_ERR = 7  # m^2, sum over steps of |p - p_ref|^2
+M_N_POS_ERR = 8
+M_MAX_POS_ERR = 9  # m
+M_MAX_THRUST = 10  # N, largest commanded rotor thrust
+M_N_SAT = 11  # attitude updates at which the allocation gave something up
+M_N_ATT = 12  # attitude updates
+M_MAX_THRUST_ACT = 13  # N, largest actual rotor thrust
+N_METRICS = 14
+
+# noise streams
+_ST_NOISE = 0  # 16 channels from here
+_ST_GUST = 32  # 3 axes
 
 
 def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
     """Column slices of a log row for a state of length ``nx`` and ``n_rot`` rotors."""
     o = {"t": slice(0, 1), "x": slice(1, 1 + nx)}
     c = 1 + nx
-    for name, width in (("f_cmd", n_rot), ("tau_j", 2), ("q_d", 4), ("ref", 10), ("alloc_flags", 1)):
+    for name, width in LOG_CHANNELS(n_rot):
         o[name] = slice(c, c + width)
         c += width
-    o["width"] = slice(c, c)
     return o
 
 
+def LOG_CHANNELS(n_rot: int) -> tuple[tuple[str, int], ...]:
+    return (
+        ("f_cmd", n_rot),
+        ("tau_j", 2),
+        ("q_d", 4),
+        ("ref", 10),
+        ("alloc_flags", 1),
+        ("grasped", 1),
+        ("ee", 3),
+        ("wind", 3),
+    )
+
+
 def log_width(nx: int, n_rot: int) -> int:
-    return 1 + nx + n_rot + 2 + 4 + 10 + 1
+    return 1 + nx + sum(w for _, w in LOG_CHANNELS(n_rot))
+
+
+@kernel
+def end_effector_world(x: np.ndarray, par: np.ndarray):
+    """End effector position in world axes, m (Eq. 10c corrected, rotated and translated)."""
+    rho = arm_positions(arm_trig((x[X_TH], x[X_TH + 1])), par)
+    r = rotate((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), rho[2])
+    return (x[X_P] + r[0], x[X_P + 1] + r[1], x[X_P + 2] + r[2])
+
+
+@kernel
+def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
+    """Sensor model: ``y`` = ``x`` plus noise drawn for step ``k`` (what the controllers see)."""
+    seed = int(sv[SV_SEED])
+    for i in range(x.shape[0]):
+        y[i] = x[i]
+    sp = sv[SV_NOISE]
+    sv_ = sv[SV_NOISE + 1]
+    sa = sv[SV_NOISE + 2]
+    sg = sv[SV_NOISE + 3]
+    se = sv[SV_NOISE + 4]
+    ser = sv[SV_NOISE + 5]
+    for i in range(3):
+        y[X_P + i] += sp * normal(seed, _ST_NOISE + i, k)
+        y[X_V + i] += sv_ * normal(seed, _ST_NOISE + 3 + i, k)
+        y[X_W + i] += sg * normal(seed, _ST_NOISE + 6 + i, k)
+    if sa > 0.0:
+        d = (
+            0.5 * sa * normal(seed, _ST_NOISE + 9, k),
+            0.5 * sa * normal(seed, _ST_NOISE + 10, k),
+            0.5 * sa * normal(seed, _ST_NOISE + 11, k),
+        )
+        dq = quat_normalized((1.0, d[0], d[1], d[2]))
+        qn = quat_mul((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), dq)
+        for i in range(4):
+            y[X_Q + i] = qn[i]
+    for i in range(2):
+        y[X_TH + i] += se * normal(seed, _ST_NOISE + 12 + i, k)
+        y[X_THD + i] += ser * normal(seed, _ST_NOISE + 14 + i, k)
+
+
+@kernel
+def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, grasped) -> None:
+    nx = x.shape[0]
+    row[0] = t
+    for i in range(nx):
+        row[1 + i] = x[i]
+    c = 1 + nx
+    for i in range(n):
+        row[c + i] = f_cmd[i]
+    c += n
+    row[c] = tau_j[0]
+    row[c + 1] = tau_j[1]
+    src = S_QD if cpar[C_USE_QUAT_FILTER] != 0.0 else S_QD_RAW
+    for i in range(4):
+        row[c + 2 + i] = cst[src + i]
+    for i in range(10):
+        row[c + 6 + i] = ref[i]
+    row[c + 16] = flags
+    row[c + 17] = 1.0 if grasped else 0.0
+    ee = end_effector_world(x, par)
+    for i in range(3):
+        row[c + 18 + i] = ee[i]
+        row[c + 21 + i] = dist[D_WIND + i]
 
 
 @entry
 def simulate(
-    deriv,
+    plant: int,
     x: np.ndarray,
     par: np.ndarray,
     mpar: np.ndarray,
     cpar: np.ndarray,
     cst: np.ndarray,
-    mode: int,
+    sv: np.ndarray,
     ref_t: np.ndarray,
     ref_wp: np.ndarray,
     arm_t: np.ndarray,
     arm_wp: np.ndarray,
     dist: np.ndarray,
-    dt: float,
-    n_steps: int,
-    log_every: int,
     log: np.ndarray,
-    tilt_limit: float,
-    box: float,
+    metrics: np.ndarray,
     work: np.ndarray,
     kbuf: np.ndarray,
-) -> tuple[int, int]:
-    """Run ``n_steps`` closed-loop steps from ``x`` (advanced in place); returns
-    ``(status, step)``: ``STATUS_OK`` and ``n_steps``, or the divergence cause and its step.
+) -> None:
+    """Run the closed loop of plant ``plant`` (sim/plants.py) from ``x`` (advanced in place)
+    with settings ``sv`` (``SV_*``).
 
-    ``par``: the plant's parameters; ``mpar``: the controller's model of them; ``mode``:
-    ``MODE_POSITION`` or ``MODE_ATTITUDE``; ``ref_t, ref_wp``: position/yaw waypoints
-    (references.py); ``arm_t, arm_wp``: joint waypoints (rad); ``dist``: constant disturbance
-    (paper_plant.N_DIST); ``log``: ``(n_steps // log_every + 1, log_width)`` array, rows written
-    up to the end of the run; ``work``: scratch of length ``>= 16 + 2 n_rot``."""
+    ``par``: the plant's parameters and ``mpar`` the controller's model of them (both modified
+    at the grasp: pass copies); ``cst``: controller state; ``ref_t, ref_wp``: position and yaw
+    waypoints (references.py); ``arm_t, arm_wp``: joint waypoints (rad); ``dist``: disturbance
+    (paper_plant.N_DIST), its wind slots overwritten by the wind model; ``log``: rows
+    ``(n_steps // log_every + 1, log_width)`` or a ``(0, w)`` array for no log; ``metrics``:
+    ``N_METRICS`` output; ``work``: scratch of length ``>= 16 + 3 n_rot + len(x)``."""
     n = int(par[P_N_ROT])
     nx = x.shape[0]
+    dt = sv[SV_DT]
+    n_steps = int(sv[SV_N_STEPS])
+    log_every = int(sv[SV_LOG_EVERY])
+    mode = int(sv[SV_MODE])
     n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
     n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
     ref = work[0:10]
     wrench = work[10:14]
     tau_j = work[14:16]
     f_cmd = work[16 : 16 + n]
-    tmp = work[16 + n : 16 + 2 * n]
+    tmp = work[16 + n : 16 + 3 * n]
+    y = work[16 + 3 * n : 16 + 3 * n + nx]
+    seed = int(sv[SV_SEED])
+    for i in range(N_METRICS):
+        metrics[i] = 0.0
+    metrics[M_GRASP_TIME] = np.nan
+    metrics[M_EE_ERROR] = np.nan
+    metrics[M_MIN_EE_DIST] = np.inf
+    # wind: stationary start of the Gauss-Markov gusts
+    a_g = math.exp(-dt / sv[SV_GUST_TAU])
+    b_g = sv[SV_GUST_SIGMA] * math.sqrt(1.0 - a_g * a_g)
+    for i in range(3):
+        dist[D_WIND + i] = sv[SV_WIND + i] + sv[SV_GUST_SIGMA] * normal(seed, _ST_GUST + i, 0)
+    for i in range(10):
+        ref[i] = 0.0
+    grasped = False
+    reach_end_step = int(math.ceil(sv[SV_REACH_END] / dt - 1e-9))
+    grasp_last_step = int(math.floor((sv[SV_REACH_END] + sv[SV_GRASP_WINDOW]) / dt + 1e-9))
+    obj = (sv[SV_OBJECT], sv[SV_OBJECT + 1], sv[SV_OBJECT + 2])
     flags = 0
-    c_fc = 1 + nx
+    f_max = 0.0
+    f_act_max = 0.0
     for k in range(n_steps + 1):
         t = k * dt
+        # events: the gripper, checked on the state at this instant
+        if sv[SV_OBJECT_ON] != 0.0:
+            ee = end_effector_world(x, par)
+            d = math.sqrt((ee[0] - obj[0]) ** 2 + (ee[1] - obj[1]) ** 2 + (ee[2] - obj[2]) ** 2)
+            metrics[M_MIN_EE_DIST] = min(metrics[M_MIN_EE_DIST], d)
+            if k == reach_end_step:
+                metrics[M_EE_ERROR] = d
+            if not grasped and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
+                grasped = True
+                metrics[M_GRASPED] = 1.0
+                metrics[M_GRASP_TIME] = t
+                par[P_M_LOAD] = sv[SV_M_LOAD]
+                if sv[SV_KNOWS_LOAD] != 0.0:
+                    mpar[P_M_LOAD] = sv[SV_M_LOAD]
+        # controllers at their rates, on the measurement
+        if k % n_att == 0 or (mode == 0 and k % n_pos == 0):
+            measure(x, y, sv, k)
         if mode == MODE_POSITION and k % n_pos == 0:
             position_reference(t, ref_t, ref_wp, ref)
-            position_update(x, ref, mpar, cpar, cst)
+            position_update(y, ref, mpar, cpar, cst)
         if k % n_att == 0:
-            flags = attitude_update(x, mpar, cpar, cst, wrench, f_cmd, tmp)
-            a, b = arm_update(t, x, arm_t, arm_wp, mpar, cpar)
+            flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
+            metrics[M_N_ATT] += 1.0
+            if flags != 0:
+                metrics[M_N_SAT] += 1.0
+            for i in range(n):
+                f_max = max(f_max, f_cmd[i])
+            a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar)
             tau_j[0] = a
             tau_j[1] = b
-        if k % log_every == 0:
-            row = log[k // log_every]
-            row[0] = t
-            for i in range(nx):
-                row[1 + i] = x[i]
-            for i in range(n):
-                row[c_fc + i] = f_cmd[i]
-            row[c_fc + n] = tau_j[0]
-            row[c_fc + n + 1] = tau_j[1]
-            src = S_QD if cpar[C_USE_QUAT_FILTER] != 0.0 else S_QD_RAW
-            for i in range(4):
-                row[c_fc + n + 2 + i] = cst[src + i]
-            for i in range(10):
-                row[c_fc + n + 6 + i] = ref[i]
-            row[c_fc + n + 16] = flags
+        # metrics and log on the true state
+        for i in range(n):
+            f_act_max = max(f_act_max, x[nx - n + i])
+        metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
+        if mode == MODE_POSITION:
+            e2 = (x[X_P] - ref[0]) ** 2 + (x[X_P + 1] - ref[1]) ** 2 + (x[X_P + 2] - ref[2]) ** 2
+            metrics[M_SUM_SQ_POS_ERR] += e2
+            metrics[M_N_POS_ERR] += 1.0
+            metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
+        if log.shape[0] > 0 and k % log_every == 0:
+            _write_log_row(log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, grasped)
         if k == n_steps:
             break
-        rk4_step(deriv, x, f_cmd, tau_j, dist, par, dt, kbuf)
+        rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf)
+        for i in range(3):
+            dist[D_WIND + i] = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i]) + b_g * normal(
+                seed, _ST_GUST + i, k + 1
+            )
+        status = 0
         for i in range(nx):
             if not math.isfinite(x[i]):
-                return 1, k + 1
-        if tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > tilt_limit:
-            return 2, k + 1
-        if abs(x[X_P]) > box or abs(x[X_P + 1]) > box or abs(x[X_P + 2]) > box:
-            return 3, k + 1
-    return 0, n_steps
+                status = STATUS_NONFINITE
+        if status == 0 and tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > sv[SV_TILT_LIMIT]:
+            status = STATUS_TILT
+        if status == 0 and (abs(x[X_P]) > sv[SV_BOX] or abs(x[X_P + 1]) > sv[SV_BOX] or abs(x[X_P + 2]) > sv[SV_BOX]):
+            status = STATUS_BOX
+        if status != 0:
+            metrics[M_STATUS] = status
+            metrics[M_STATUS_STEP] = k + 1
+            break
+    if metrics[M_STATUS] == 0:
+        metrics[M_STATUS_STEP] = n_steps
+    metrics[M_MAX_THRUST] = f_max
+    metrics[M_MAX_THRUST_ACT] = f_act_max

@@ -11,10 +11,11 @@ from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
 from aeromanip.control.layout import S_FTOT, S_QD_RAW
 from aeromanip.model.layout import P_N_ROT
-from aeromanip.model.paper_plant import N_DIST, paper_derivative
+from aeromanip.model.paper_plant import N_DIST
 from aeromanip.model.params import build_params, initial_state
+from aeromanip.sim import loop as S
 from aeromanip.sim.integrator import make_rk4_buffer
-from aeromanip.sim.loop import MODE_ATTITUDE, MODE_POSITION, STATUS_TEXT, log_layout, log_width, simulate
+from aeromanip.sim.plants import PLANT_PAPER
 
 
 @dataclass
@@ -23,17 +24,24 @@ class Trajectory:
 
     log: np.ndarray
     columns: dict[str, slice]
-    status: int
-    step: int
+    metrics: np.ndarray  # loop.M_* entries
     dt: float
 
     @property
+    def status(self) -> int:
+        return int(self.metrics[S.M_STATUS])
+
+    @property
+    def step(self) -> int:
+        return int(self.metrics[S.M_STATUS_STEP])
+
+    @property
     def diverged(self) -> bool:
-        return self.status != 0
+        return self.status != S.STATUS_OK
 
     @property
     def reason(self) -> str:
-        return STATUS_TEXT[self.status]
+        return S.STATUS_TEXT[self.status]
 
     def __getitem__(self, name: str) -> np.ndarray:
         s = self.columns[name]
@@ -55,14 +63,105 @@ class ClosedLoop:
 
 
 def closed_loop(cfg: Config, controller: str | None = None) -> ClosedLoop:
+    """Plant and controller arrays for ``cfg`` (the controller's model equals the plant's)."""
     par = build_params(cfg)
-    return ClosedLoop(cfg, par, par.copy(), build_cpar(cfg, controller), make_controller_state(), initial_state(cfg, par))
+    cpar = build_cpar(cfg, controller)
+    return ClosedLoop(cfg, par, par.copy(), cpar, make_controller_state(), initial_state(cfg, par))
 
 
 def hold_attitude(setup: ClosedLoop, q_d: np.ndarray, f_tot: float) -> None:
     """Preset the desired attitude and collective thrust for ``mode="attitude"`` runs."""
     setup.cst[S_QD_RAW : S_QD_RAW + 4] = q_d
     setup.cst[S_FTOT] = f_tot
+
+
+def settings_vector(
+    cfg: Config,
+    duration: float,
+    mode: str = "position",
+    log_every: int | None = None,
+    with_noise: bool = False,
+    with_wind: bool = False,
+    seed: int | None = None,
+    tilt_limit: float | None = None,
+    box: float | None = None,
+    obj: np.ndarray | None = None,
+    grasp_tolerance: float = 0.03,
+    reach_end: float = np.inf,
+    grasp_window: float = 1.0,
+) -> np.ndarray:
+    """The loop's run settings (loop.SV_*) from ``cfg`` and the run's choices."""
+    s = cfg.simulation
+    sv = np.zeros(S.N_SV)
+    sv[S.SV_DT] = s.dt
+    sv[S.SV_N_STEPS] = int(round(duration / s.dt))
+    sv[S.SV_LOG_EVERY] = log_every if log_every is not None else max(1, round(1.0 / (s.log_rate * s.dt)))
+    sv[S.SV_MODE] = S.MODE_POSITION if mode == "position" else S.MODE_ATTITUDE
+    sv[S.SV_TILT_LIMIT] = np.radians(s.tilt_limit_deg) if tilt_limit is None else tilt_limit
+    sv[S.SV_BOX] = s.box if box is None else box
+    if obj is not None:
+        sv[S.SV_OBJECT : S.SV_OBJECT + 3] = obj
+        sv[S.SV_OBJECT_ON] = 1.0
+    sv[S.SV_GRASP_TOL] = grasp_tolerance
+    sv[S.SV_REACH_END] = min(reach_end, 1e12)
+    sv[S.SV_GRASP_WINDOW] = grasp_window
+    sv[S.SV_M_LOAD] = cfg.load.mass
+    sv[S.SV_KNOWS_LOAD] = cfg.control.knows_load
+    if with_noise:
+        n = cfg.sensors
+        sv[S.SV_NOISE : S.SV_NOISE + 6] = (
+            n.position,
+            n.velocity,
+            np.radians(n.attitude_deg),
+            n.gyro,
+            np.radians(n.encoder_deg),
+            np.radians(n.encoder_rate_deg),
+        )
+    if with_wind:
+        sv[S.SV_WIND : S.SV_WIND + 3] = cfg.wind.mean
+        sv[S.SV_GUST_SIGMA] = cfg.wind.gust_sigma
+    sv[S.SV_GUST_TAU] = cfg.wind.gust_time_constant
+    sv[S.SV_SEED] = s.seed if seed is None else seed
+    return sv
+
+
+def simulate_settings(
+    setup: ClosedLoop,
+    sv: np.ndarray,
+    ref_t: np.ndarray,
+    ref_wp: np.ndarray,
+    arm_t: np.ndarray,
+    arm_wp: np.ndarray,
+    with_log: bool = True,
+) -> Trajectory:
+    """Run with explicit settings; ``setup`` is left untouched (its arrays are copied)."""
+    x = setup.x0.copy()
+    n = int(setup.par[P_N_ROT])
+    n_steps = int(sv[S.SV_N_STEPS])
+    log_every = int(sv[S.SV_LOG_EVERY])
+    rows = n_steps // log_every + 1 if with_log else 0
+    log = np.full((rows, S.log_width(x.size, n)), np.nan)
+    metrics = np.zeros(S.N_METRICS)
+    S.simulate(
+        PLANT_PAPER,
+        x,
+        setup.par.copy(),
+        setup.mpar.copy(),
+        setup.cpar,
+        setup.cst.copy(),
+        sv,
+        np.ascontiguousarray(ref_t, dtype=float),
+        np.ascontiguousarray(ref_wp, dtype=float),
+        np.ascontiguousarray(arm_t, dtype=float),
+        np.ascontiguousarray(arm_wp, dtype=float),
+        setup.dist.copy(),
+        log,
+        metrics,
+        np.zeros(16 + 3 * n + x.size),
+        make_rk4_buffer(x.size),
+    )
+    last = int(metrics[S.M_STATUS_STEP]) // log_every + 1 if with_log else 0
+    return Trajectory(log[:last], S.log_layout(x.size, n), metrics, float(sv[S.SV_DT]))
 
 
 def run(
@@ -76,35 +175,11 @@ def run(
     log_every: int = 10,
     tilt_limit: float = np.pi,
     box: float = 1e3,
+    with_noise: bool = False,
+    with_wind: bool = False,
 ) -> Trajectory:
-    """Simulate ``duration`` seconds; the state in ``setup`` is left untouched (copied)."""
-    dt = setup.cfg.simulation.dt
-    n_steps = int(round(duration / dt))
-    x = setup.x0.copy()
-    n = int(setup.par[P_N_ROT])
-    log = np.full((n_steps // log_every + 1, log_width(x.size, n)), np.nan)
-    work = np.zeros(16 + 2 * n)
-    status, step = simulate(
-        paper_derivative,
-        x,
-        setup.par,
-        setup.mpar,
-        setup.cpar,
-        setup.cst,
-        MODE_POSITION if mode == "position" else MODE_ATTITUDE,
-        np.ascontiguousarray(ref_t, dtype=float),
-        np.ascontiguousarray(ref_wp, dtype=float),
-        np.ascontiguousarray(arm_t, dtype=float),
-        np.ascontiguousarray(arm_wp, dtype=float),
-        setup.dist,
-        dt,
-        n_steps,
-        log_every,
-        log,
-        tilt_limit,
-        box,
-        work,
-        make_rk4_buffer(x.size),
+    """Simulate ``duration`` seconds, noise- and wind-free unless asked (tests, studies)."""
+    sv = settings_vector(
+        setup.cfg, duration, mode, log_every, with_noise, with_wind, tilt_limit=tilt_limit, box=box
     )
-    rows = min(log.shape[0], step // log_every + 1)
-    return Trajectory(log[:rows], log_layout(x.size, n), int(status), int(step), dt)
+    return simulate_settings(setup, sv, ref_t, ref_wp, arm_t, arm_wp)

@@ -1,0 +1,140 @@
+"""Result folders: time series (HDF5), resolved config, seed and version, metrics; atomic.
+
+A run folder holds::
+
+    timeseries.h5   every logged signal as a named dataset with ``units`` and ``description``
+                    attributes (readable from h5py, MATLAB's h5read, or any HDF5 tool)
+    config.toml     the resolved configuration the run used (load it back with --config)
+    scenario.json   the scenario, as run
+    meta.json       scenario, controller, plant, seed, package version, command line
+    metrics.json    the run's metrics
+
+Every folder is written under a temporary name beside its destination and renamed into place in
+one step, so an interrupted run leaves no folder that looks complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from aeromanip.analysis.derived import euler_series, inertia_series
+from aeromanip.config.loader import ConfigError, to_document, to_toml
+from aeromanip.model import layout as L
+from aeromanip.model.params import build_params
+
+MARKER = "meta.json"
+
+
+def _datasets(result) -> list[tuple[str, np.ndarray, str, str]]:
+    """(name, data, units, description) of everything a run logs."""
+    tr = result.trajectory
+    x = tr["x"]
+    n = int(build_params(result.cfg)[L.P_N_ROT])
+    ref = tr["ref"]
+    par = build_params(result.cfg, load_attached=False)
+    J = inertia_series(np.ascontiguousarray(x[:, L.X_TH : L.X_TH + 2]), par)
+    return [
+        ("time", tr["t"], "s", "simulation time"),
+        ("position", x[:, L.X_P : L.X_P + 3], "m", "O_h, world axes"),
+        ("velocity", x[:, L.X_V : L.X_V + 3], "m/s", "O_h, world axes"),
+        ("quaternion", x[:, L.X_Q : L.X_Q + 4], "1", "attitude [eta, eps], body to world"),
+        ("euler", euler_series(np.ascontiguousarray(x[:, L.X_Q : L.X_Q + 4])), "rad", "roll, pitch, yaw (Z-Y-X)"),
+        ("rate", x[:, L.X_W : L.X_W + 3], "rad/s", "body rate, body axes"),
+        ("theta", x[:, L.X_TH : L.X_TH + 2], "rad", "joint angles"),
+        ("theta_rate", x[:, L.X_THD : L.X_THD + 2], "rad/s", "joint rates"),
+        ("rotor_thrust", x[:, L.X_F : L.X_F + n], "N", "actual rotor thrusts (after lag)"),
+        ("rotor_command", tr["f_cmd"], "N", "commanded rotor thrusts (after allocation)"),
+        ("joint_torque", tr["tau_j"], "N m", "commanded joint torques"),
+        ("desired_quaternion", tr["q_d"], "1", "desired attitude tracked by the attitude law"),
+        ("position_reference", ref[:, 0:3], "m", "reference for O_h, world axes"),
+        ("velocity_reference", ref[:, 3:6], "m/s", "feed-forward velocity"),
+        ("acceleration_reference", ref[:, 6:9], "m/s^2", "feed-forward acceleration"),
+        ("yaw_reference", ref[:, 9], "rad", "desired yaw"),
+        ("end_effector", tr["ee"], "m", "end effector, world axes"),
+        ("grasped", tr["grasped"].astype(np.int8), "1", "1 once the gripper has closed on the object"),
+        ("wind", tr["wind"], "m/s", "air velocity, world axes"),
+        ("allocation_flags", tr["alloc_flags"].astype(np.int16), "1", "bit mask: 1 collective, 2 roll/pitch, 4 yaw, 8 clip"),
+        ("J_tot", J, "kg m^2", "inertia about O_h, body axes, without the load (Eq. 11-12 corrected)"),
+    ]
+
+
+@contextlib.contextmanager
+def atomic_folder(dest: Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``dest``; on success it replaces ``dest`` in one rename.
+
+    An existing ``dest`` is replaced only if it is an aeromanip result (it holds meta.json) or
+    empty; anything else is refused. On an exception the temporary folder is removed."""
+    dest = Path(dest)
+    if dest.exists() and not dest.is_dir():
+        raise ConfigError(f"output '{dest}': exists and is not a folder")
+    if dest.is_dir() and any(dest.iterdir()) and not (dest / MARKER).exists():
+        raise ConfigError(f"output '{dest}': exists and is not an aeromanip result folder; choose another --out")
+    parent = dest.parent if str(dest.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.tmp-", dir=parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a result folder is not
+    except OSError as exc:
+        raise ConfigError(f"output '{dest}': cannot write there ({exc.strerror})") from None
+    try:
+        yield tmp
+        if dest.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old-", dir=parent))
+            os.replace(dest, old / "x")
+            os.replace(tmp, dest)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_run_files(result, folder: Path) -> None:
+    """Write one run's files into ``folder`` (which the caller makes atomic)."""
+    folder = Path(folder)
+    meta = dict(result.meta(), command=" ".join(sys.argv))
+    with h5py.File(folder / "timeseries.h5", "w") as f:
+        for k, v in meta.items():
+            f.attrs[k] = v
+        f.attrs["config_toml"] = to_toml(result.cfg)
+        if result.plan.object_position is not None:
+            f.attrs["object_position_m"] = result.plan.object_position
+        for name, data, units, desc in _datasets(result):
+            d = f.create_dataset(name, data=np.ascontiguousarray(data))
+            d.attrs["units"] = units
+            d.attrs["description"] = desc
+    (folder / "config.toml").write_text(to_toml(result.cfg) + "\n", encoding="utf-8")
+    (folder / "scenario.json").write_text(json.dumps(to_document(result.scenario), indent=2) + "\n", encoding="utf-8")
+    (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    (folder / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n", encoding="utf-8")
+
+
+def write_run(result, dest: Path) -> Path:
+    """Write one run as a result folder at ``dest``, atomically."""
+    with atomic_folder(Path(dest)) as tmp:
+        write_run_files(result, tmp)
+    return Path(dest)
+
+
+def load_timeseries(folder: Path) -> dict[str, np.ndarray]:
+    """Every dataset of a run's timeseries.h5 as arrays, plus ``attrs`` (file attributes)."""
+    path = Path(folder) / "timeseries.h5"
+    if not path.exists():
+        raise ConfigError(f"result '{folder}': no timeseries.h5 (not an aeromanip run folder)")
+    with h5py.File(path, "r") as f:
+        out = {k: f[k][()] for k in f.keys()}
+        out["attrs"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+    return out

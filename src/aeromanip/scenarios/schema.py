@@ -1,0 +1,46 @@
+"""Scenario schema: references, arm motion, the object and timing, as frozen dataclasses.
+
+Validated by the same schema-driven loader as the vehicle configuration, so a scenario file gets
+the same one-line errors (field, value, reason).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from aeromanip.config.schema import Vec3, _f, _opt, _section
+
+
+@dataclass(frozen=True)
+class Reference:
+    times: tuple[float, ...] = _f("s", "waypoint times, increasing (quintic blends between them)")
+    position: tuple[Vec3, ...] = _f("m", "O_h waypoints, world axes")
+    yaw_deg: tuple[float, ...] = _f("deg", "desired yaw at each waypoint")
+
+
+@dataclass(frozen=True)
+class ArmMotion:
+    times: tuple[float, ...] = _f("s", "joint waypoint times, increasing")
+    theta_deg: tuple[tuple[float, float], ...] = _f("deg", "joint waypoints [theta1, theta2]")
+    reach_start: float | None = _opt("s", "start of the reach to the object (omit: no reach)", "nonnegative")
+    reach_duration: float | None = _opt("s", "duration of the reach motion", "positive")
+    elbow: str | None = _opt("-", "sign of theta2 in the reach pose", choices=("positive", "negative"))
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    enabled: bool = _f("-", "whether there is an object to grasp")
+    position: Vec3 = _f("m", "object position, world axes", length=3)
+    grasp_tolerance: float = _f("m", "the gripper closes when the end effector is this close", "positive")
+    grasp_window: float = _f("s", "how long after the reach ends the gripper may still close", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = _f("-", "scenario name")
+    description: str = _f("-", "one line on what it shows")
+    duration: float = _f("s", "simulated time", "positive")
+    config: tuple[str, ...] = _f("-", "config overrides section.key=value applied before the run")
+    reference: Reference = _section("position reference")
+    arm: ArmMotion = _section("arm motion")
+    object: SceneObject = _section("object to grasp")

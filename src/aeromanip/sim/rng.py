@@ -1,0 +1,49 @@
+"""Counter-based random numbers for the compiled loop: reproducible, per run, order-free.
+
+Sample ``k`` of stream ``s`` under seed ``seed`` is a pure function of the three: the key
+``mix(seed + G) ^ (s * C)`` indexes a SplitMix64 sequence ``mix(key + (k + 1) G)``,
+so a run draws the same numbers whether it runs alone, in a batch or in any chunk on any
+worker, and no generator state is shared between runs. (SplitMix64 is the seeding generator
+of xoshiro; its output passes BigCrush, and as a counter-based hash it needs no state.)
+Normal deviates come from the Box-Muller transform of two uniforms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aeromanip._jit import kernel
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_STREAM = np.uint64(0xD1B54A32D192ED03)
+
+
+@kernel
+def _mix(z):
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@kernel
+def uniform(seed: int, stream: int, k: int) -> float:
+    """A uniform deviate in (0, 1) for (seed, stream, counter)."""
+    key = _mix(np.uint64(seed) + _GOLDEN) ^ (np.uint64(stream) * _STREAM)
+    z = _mix(key + (np.uint64(k) + np.uint64(1)) * _GOLDEN)
+    return ((z >> _S11) + np.uint64(1)) * (1.0 / 9007199254740994.0)
+
+
+@kernel
+def normal(seed: int, stream: int, k: int) -> float:
+    """A standard normal deviate for (seed, stream, counter) by Box-Muller."""
+    u1 = uniform(seed, stream, 2 * k)
+    u2 = uniform(seed, stream, 2 * k + 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)

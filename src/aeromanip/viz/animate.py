@@ -1,0 +1,106 @@
+"""Animation of vehicle, arm and object (side view, world Y-Z plane), controllers side by side.
+
+Drawn from result files: the body is the rotor span through O_h along body y, the links are
+drawn from the logged joint angles (Eq. 10 corrected) and attitude, the object is a cross until
+grasped and then rides at the end effector. GIF always (Pillow, shipped with matplotlib); MP4
+as well when ``ffmpeg`` is on the PATH.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation  # noqa: E402
+
+from aeromanip.viz.figures import LABEL, ORDER  # noqa: E402
+
+
+def _quat_to_R(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _geometry(ts: dict, i: int, l1: float, l2: float, d: float, pivot: np.ndarray):
+    p = ts["position"][i]
+    R = _quat_to_R(ts["quaternion"][i])
+    t1, t2 = ts["theta"][i]
+    u = lambda a: np.array([0.0, np.cos(a), np.sin(a)])  # noqa: E731
+    j1 = pivot
+    j2 = pivot + l1 * u(t1)
+    ee = j2 + l2 * u(t1 + t2)
+    body = np.array([[0.0, -d, 0.0], [0.0, d, 0.0]])
+    world = lambda v: p + R @ v  # noqa: E731
+    return np.array([world(b) for b in body]), np.array([world(j1), world(j2), world(ee)])
+
+
+def animate(runs: dict, cfg_doc: dict, out: Path, fps: int = 10, speed: float = 1.0, max_frames: int = 220) -> list[Path]:
+    """Write ``<out>.gif`` (and ``<out>.mp4`` with ffmpeg); ``runs`` maps controller -> time series."""
+    ctrls = [c for c in ORDER if c in runs] + [c for c in runs if c not in ORDER]
+    arm = cfg_doc["arm"]
+    l1, l2 = arm["link1"]["length"], arm["link2"]["length"]
+    d = cfg_doc["rotors"]["radius"]
+    pivot = np.array(arm["pivot"], dtype=float)
+    t = runs[ctrls[0]]["time"]
+    dt_log = float(t[1] - t[0]) if len(t) > 1 else 0.01
+    step = max(1, int(round(speed / (fps * dt_log))))
+    frames = list(range(0, len(t), step))[:max_frames]
+    fig, axes = plt.subplots(1, len(ctrls), figsize=(5.0 * len(ctrls), 4.4), squeeze=False)
+    artists = []
+    for j, c in enumerate(ctrls):
+        ts = runs[c]
+        ax = axes[0, j]
+        ax.set_title(f"({chr(97 + j)}) {LABEL.get(c, c)}")
+        ys = np.concatenate([ts["position"][:, 1], ts["end_effector"][:, 1]])
+        zs = np.concatenate([ts["position"][:, 2], ts["end_effector"][:, 2]])
+        pad = d + 0.15
+        ax.set_xlim(ys.min() - pad, ys.max() + pad)
+        ax.set_ylim(min(zs.min(), 0.0) - 0.1, zs.max() + 0.3)
+        ax.set_aspect("equal")
+        ax.set_xlabel("y [m]")
+        ax.set_ylabel("z [m]")
+        ax.grid(alpha=0.3)
+        (body,) = ax.plot([], [], "k-", lw=4, solid_capstyle="round")
+        (links,) = ax.plot([], [], "o-", color="tab:orange", lw=2.5, ms=4)
+        (path,) = ax.plot([], [], "-", color="tab:blue", lw=0.8, alpha=0.6)
+        obj = ts["attrs"].get("object_position_m")
+        (objm,) = ax.plot([], [], "rs", ms=7)
+        text = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
+        artists.append((ts, body, links, path, objm, text, obj))
+
+    def draw(i):
+        out_artists = []
+        for ts, body, links, path, objm, text, obj in artists:
+            k = min(i, len(ts["time"]) - 1)
+            b, lk = _geometry(ts, k, l1, l2, d, pivot)
+            body.set_data(b[:, 1], b[:, 2])
+            links.set_data(lk[:, 1], lk[:, 2])
+            path.set_data(ts["end_effector"][: k + 1, 1], ts["end_effector"][: k + 1, 2])
+            if obj is not None:
+                pos = lk[-1] if ts["grasped"][k] else np.asarray(obj)
+                objm.set_data([pos[1]], [pos[2]])
+            text.set_text(f"t = {ts['time'][k]:5.2f} s" + ("   grasped" if ts["grasped"][k] else ""))
+            out_artists += [body, links, path, objm, text]
+        return out_artists
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out.with_suffix(".gif")]
+    anim.save(paths[0], writer=animation.PillowWriter(fps=fps))
+    if shutil.which("ffmpeg"):
+        paths.append(out.with_suffix(".mp4"))
+        anim.save(paths[1], writer=animation.FFMpegWriter(fps=fps))
+    plt.close(fig)
+    return paths
