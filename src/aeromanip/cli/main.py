@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from aeromanip import __version__
-from aeromanip.cli import inspect_cmd
+from aeromanip.cli import inspect_cmd, list_cmd, reproduce_cmd, run_cmd
 from aeromanip.config.loader import ConfigError
 
 EXIT_USAGE = 2
@@ -42,7 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"aeromanip {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True  # no command is a usage error (one line on stderr, exit 2)
+    reproduce_cmd.register(sub, add_config_arguments)
+    run_cmd.register(sub, add_config_arguments)
     inspect_cmd.register(sub, add_config_arguments)
+    list_cmd.register(sub, add_config_arguments)
     return parser
 
 

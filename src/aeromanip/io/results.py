@@ -63,7 +63,7 @@ def _datasets(result) -> list[tuple[str, np.ndarray, str, str]]:
         ("end_effector", tr["ee"], "m", "end effector, world axes"),
         ("grasped", tr["grasped"].astype(np.int8), "1", "1 once the gripper has closed on the object"),
         ("wind", tr["wind"], "m/s", "air velocity, world axes"),
-        ("allocation_flags", tr["alloc_flags"].astype(np.int16), "1", "bit mask: 1 collective, 2 roll/pitch, 4 yaw, 8 clip"),
+        ("allocation_flags", tr["alloc_flags"].astype(np.int16), "1", "given up: 1 collective, 2 roll/pitch, 4 yaw"),
         ("J_tot", J, "kg m^2", "inertia about O_h, body axes, without the load (Eq. 11-12 corrected)"),
     ]
 

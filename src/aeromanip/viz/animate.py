@@ -2,13 +2,14 @@
 
 Drawn from result files: the body is the rotor span through O_h along body y, the links are
 drawn from the logged joint angles (Eq. 10 corrected) and attitude, the object is a cross until
-grasped and then rides at the end effector. GIF always (Pillow, shipped with matplotlib); MP4
+grasped and then rides at the end effector. GIF always (Pillow, which matplotlib depends on); MP4
 as well when ``ffmpeg`` is on the PATH.
 """
 
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from aeromanip.viz.figures import LABEL, ORDER  # noqa: E402
 
@@ -45,8 +46,11 @@ def _geometry(ts: dict, i: int, l1: float, l2: float, d: float, pivot: np.ndarra
     return np.array([world(b) for b in body]), np.array([world(j1), world(j2), world(ee)])
 
 
-def animate(runs: dict, cfg_doc: dict, out: Path, fps: int = 10, speed: float = 1.0, max_frames: int = 220) -> list[Path]:
-    """Write ``<out>.gif`` (and ``<out>.mp4`` with ffmpeg); ``runs`` maps controller -> time series."""
+def animate(
+    runs: dict, cfg_doc: dict, out: Path, fps: int = 10, speed: float = 2.0, max_frames: int = 240, dpi: int = 72
+) -> list[Path]:
+    """Write ``<out>.gif`` (and ``<out>.mp4`` with ffmpeg); ``runs`` maps controller -> time series,
+    ``speed`` is simulated seconds per wall-clock second of the animation."""
     ctrls = [c for c in ORDER if c in runs] + [c for c in runs if c not in ORDER]
     arm = cfg_doc["arm"]
     l1, l2 = arm["link1"]["length"], arm["link2"]["length"]
@@ -79,8 +83,19 @@ def animate(runs: dict, cfg_doc: dict, out: Path, fps: int = 10, speed: float = 
         text = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
         artists.append((ts, body, links, path, objm, text, obj))
 
-    def draw(i):
-        out_artists = []
+    for _, *arts, _obj in artists:
+        for a in arts:
+            a.set_animated(True)
+    fig.tight_layout()
+    # draw the static parts (axes, ticks, grid) once; each frame restores them and draws only the
+    # moving artists (blitting): about 5 ms a frame instead of 150 ms for a full redraw
+    canvas = fig.canvas
+    fig.set_dpi(dpi)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in frames:
+        canvas.restore_region(background)
         for ts, body, links, path, objm, text, obj in artists:
             k = min(i, len(ts["time"]) - 1)
             b, lk = _geometry(ts, k, l1, l2, d, pivot)
@@ -91,16 +106,22 @@ def animate(runs: dict, cfg_doc: dict, out: Path, fps: int = 10, speed: float = 
                 pos = lk[-1] if ts["grasped"][k] else np.asarray(obj)
                 objm.set_data([pos[1]], [pos[2]])
             text.set_text(f"t = {ts['time'][k]:5.2f} s" + ("   grasped" if ts["grasped"][k] else ""))
-            out_artists += [body, links, path, objm, text]
-        return out_artists
-
-    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+            for a in (path, body, links, objm, text):
+                a.axes.draw_artist(a)
+        images.append(np.asarray(canvas.buffer_rgba())[:, :, :3].copy())
+    plt.close(fig)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    paths = [out.with_suffix(".gif")]
-    anim.save(paths[0], writer=animation.PillowWriter(fps=fps))
-    if shutil.which("ffmpeg"):
-        paths.append(out.with_suffix(".mp4"))
-        anim.save(paths[1], writer=animation.FFMpegWriter(fps=fps))
-    plt.close(fig)
+    gif = out.with_suffix(".gif")
+    pil = [Image.fromarray(im).convert("P", palette=Image.Palette.ADAPTIVE, colors=64) for im in images]
+    pil[0].save(gif, save_all=True, append_images=pil[1:], duration=int(1000 / fps), loop=0, optimize=False)
+    paths = [gif]
+    ffmpeg = shutil.which("ffmpeg")
+    if ffmpeg:
+        mp4 = out.with_suffix(".mp4")
+        h, w = images[0].shape[:2]
+        cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
+               "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", str(mp4)]
+        subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), check=True)
+        paths.append(mp4)
     return paths

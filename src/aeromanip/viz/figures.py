@@ -31,7 +31,9 @@ def _save(fig, out: Path, name: str) -> list[Path]:
 
 def _panels(runs: dict, title: str, nrows: int = 1, height: float = 3.6):
     ctrls = [c for c in ORDER if c in runs] + [c for c in runs if c not in ORDER]
-    fig, axes = plt.subplots(nrows, len(ctrls), figsize=(5.2 * len(ctrls), height * nrows), squeeze=False, sharey="row")
+    fig, axes = plt.subplots(
+        nrows, len(ctrls), figsize=(5.2 * len(ctrls), height * nrows), squeeze=False, sharey="row", layout="constrained"
+    )
     fig.suptitle(title)
     for j, c in enumerate(ctrls):
         axes[0, j].set_title(f"({chr(97 + j)}) {LABEL.get(c, c)}")

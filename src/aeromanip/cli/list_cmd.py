@@ -1,0 +1,38 @@
+"""``aeromanip list``: scenarios, controllers and plants."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from aeromanip.scenarios.loader import builtin_scenarios
+from aeromanip.sim.plants import PLANT_DOCS
+
+CONTROLLERS = {
+    "backstepping": "command-filtered quaternion backstepping (Eq. 19-39 corrected), compensates the arm",
+    "pd": "quaternion PD with the same linearised poles (Kp = K2 K1 + I, Kd = K2 + J0 K1 / 2), no arm compensation",
+}
+
+
+def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:
+    p = sub.add_parser(
+        "list",
+        help="list scenarios, controllers and plants",
+        description="List the shipped scenarios, the controllers and the plants.",
+        epilog="example:\n  aeromanip list",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    print("scenarios:")
+    for name, desc in builtin_scenarios().items():
+        print(f"  {name:14s} {desc}")
+    print("controllers:")
+    for name, desc in CONTROLLERS.items():
+        print(f"  {name:14s} {desc}")
+    print("plants:")
+    for name, desc in PLANT_DOCS.items():
+        print(f"  {name:14s} {desc}")
+    return 0

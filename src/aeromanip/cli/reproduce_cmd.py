@@ -1,0 +1,100 @@
+"""``aeromanip reproduce``, ``aeromanip plot`` and ``aeromanip animate``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+from aeromanip.config.loader import ConfigError
+from aeromanip.io.results import MARKER, load_timeseries
+from aeromanip.reproduce import draw_collection, reproduce, summary_table
+
+
+def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's simulations: figures, animation, metrics",
+        description="Run the paper's simulations (arm-sweep and grab, PD and backstepping) and write the "
+        "runs, Figs. 4-7, an animation, metrics.json and a summary table into one folder.",
+        epilog="examples:\n  aeromanip reproduce\n  aeromanip reproduce --out results-seed3 --seed 3\n"
+        "  aeromanip reproduce --set arm.pivot=[0,0,-0.08] --out results-pivot",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts")
+    p.add_argument("--no-animation", action="store_true", help="skip the animation")
+    add_config(p)
+    p.set_defaults(run=run_reproduce)
+
+    p = sub.add_parser(
+        "plot",
+        help="redraw the figures of a result folder",
+        description="Redraw the figures from the files of a reproduce folder or of one run folder.",
+        epilog="examples:\n  aeromanip plot results\n  aeromanip plot results/runs/grab-pd",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("result", type=Path, help="a reproduce folder or a run folder")
+    p.set_defaults(run=run_plot)
+
+    p = sub.add_parser(
+        "animate",
+        help="redraw the animation of a result folder",
+        description="Draw the animation (GIF; MP4 when ffmpeg exists) from a reproduce folder or a run folder.",
+        epilog="examples:\n  aeromanip animate results\n  aeromanip animate results/runs/grab-backstepping",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("result", type=Path, help="a reproduce folder or a run folder")
+    p.set_defaults(run=run_animate)
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    metrics = reproduce(args.out, args.config, args.overrides, args.seed, not args.no_animation)
+    print(summary_table(metrics), end="")
+    return 0
+
+
+def _single(folder: Path) -> tuple[str, dict]:
+    meta = json.loads((folder / MARKER).read_text())
+    return meta, {meta["controller"]: load_timeseries(folder)}
+
+
+def _check(folder: Path) -> None:
+    if not folder.is_dir():
+        raise ConfigError(f"result '{folder}': not found")
+    if not (folder / MARKER).exists():
+        raise ConfigError(f"result '{folder}': not an aeromanip result folder (no {MARKER})")
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from aeromanip.viz.figures import scenario_figures
+
+    _check(args.result)
+    if (args.result / "runs").is_dir():
+        paths = draw_collection(args.result, with_animation=False)
+    else:
+        meta, runs = _single(args.result)
+        paths = scenario_figures(meta["scenario"], runs, args.result / "figures")
+    for p in paths:
+        print(p)
+    return 0
+
+
+def run_animate(args: argparse.Namespace) -> int:
+    from aeromanip.reproduce import load_collection
+    from aeromanip.viz.animate import animate
+
+    _check(args.result)
+    if (args.result / "runs").is_dir():
+        coll = load_collection(args.result)
+        name = "grab" if "grab" in coll else next(iter(coll))
+        runs = coll[name]
+    else:
+        meta, runs = _single(args.result)
+        name = meta["scenario"]
+    cfg_doc = tomllib.loads(next(iter(runs.values()))["attrs"]["config_toml"])
+    for p in animate(runs, cfg_doc, args.result / "animation" / name):
+        print(p)
+    return 0

@@ -1,0 +1,47 @@
+"""``aeromanip run``: one scenario with one controller into a result folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from aeromanip.io.results import write_run
+from aeromanip.runner import run_scenario
+
+EXAMPLE = """examples:
+  aeromanip run grab --controller backstepping --out results/grab-bs
+  aeromanip run grab --controller pd --seed 3 --set control.attitude_rate=250 --out /tmp/grab-pd
+  aeromanip run my-scenario.toml --controller backstepping --config my-vehicle.toml --out out/
+"""
+
+
+def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run one scenario with one controller",
+        description="Run one scenario (a shipped name or a TOML file) with one controller and write a result "
+        "folder: timeseries.h5, config.toml, scenario.json, meta.json, metrics.json.",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", help="grab, arm-sweep, hover, or a scenario .toml file (see aeromanip list)")
+    p.add_argument("--controller", required=True, help="backstepping or pd")
+    p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts (default simulation.seed)")
+    p.add_argument("--out", required=True, type=Path, help="result folder to write (replaced if it is a result)")
+    add_config(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    result = run_scenario(args.scenario, args.controller, args.config, args.overrides, args.seed)
+    write_run(result, args.out)
+    m = result.metrics
+    status = f"DIVERGED at {m['diverged_at_s']:.3f} s: {m['diverged_reason']}" if m["diverged"] else "ok"
+    sys.stderr.write(f"{result.scenario.name} / {args.controller}: {status} ({time.perf_counter() - t0:.2f} s)\n")
+    print(json.dumps(m, indent=2))
+    return 1 if m["diverged"] else 0
