@@ -55,9 +55,9 @@ def main() -> None:
 
     from aeromanip.config.loader import load_config
     from aeromanip.model.paper_plant import N_DIST
-    from aeromanip.sim.plants import PLANT_PAPER
     from aeromanip.model.params import build_params, initial_state
     from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
+    from aeromanip.sim.plants import PLANT_PAPER
 
     cfg = load_config()
     par = build_params(cfg)

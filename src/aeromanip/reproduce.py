@@ -47,13 +47,20 @@ def summary_table(metrics: dict) -> str:
     rows = []
     for sc, per in metrics.items():
         for c, m in per.items():
-            rows.append(
-                f"| {sc} | {c} | {_cm(m['ee_error_m'])} | {'yes' if m['grasped'] else 'no'} | {m['max_tilt_deg']:.2f} "
-                f"| {_cm(m['rms_position_error_m'])} / {_cm(m['max_position_error_m'])} | {m['max_rotor_thrust_n']:.2f} "
-                f"| {100 * m['saturated_fraction']:.1f} % | "
-                f"{'at %.2f s: %s' % (m['diverged_at_s'], m['diverged_reason']) if m['diverged'] else 'no'} "
-                f"| {PAPER.get((sc, c), '-')} |"
-            )
+            diverged = f"at {m['diverged_at_s']:.2f} s: {m['diverged_reason']}" if m["diverged"] else "no"
+            cells = [
+                sc,
+                c,
+                _cm(m["ee_error_m"]),
+                "yes" if m["grasped"] else "no",
+                f"{m['max_tilt_deg']:.2f}",
+                f"{_cm(m['rms_position_error_m'])} / {_cm(m['max_position_error_m'])}",
+                f"{m['max_rotor_thrust_n']:.2f}",
+                f"{100 * m['saturated_fraction']:.1f} %",
+                diverged,
+                PAPER.get((sc, c), "-"),
+            ]
+            rows.append("| " + " | ".join(cells) + " |")
     return head + "\n".join(rows) + "\n"
 
 

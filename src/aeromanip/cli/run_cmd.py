@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from aeromanip.io.results import write_run
+from aeromanip.io.results import check_destination, write_run
 from aeromanip.runner import run_scenario
 
 EXAMPLE = """examples:
@@ -38,6 +38,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    check_destination(args.out)
     result = run_scenario(args.scenario, args.controller, args.config, args.overrides, args.seed)
     write_run(result, args.out)
     m = result.metrics

@@ -68,17 +68,33 @@ def _datasets(result) -> list[tuple[str, np.ndarray, str, str]]:
     ]
 
 
-@contextlib.contextmanager
-def atomic_folder(dest: Path) -> Iterator[Path]:
-    """Yield a temporary folder beside ``dest``; on success it replaces ``dest`` in one rename.
+def check_destination(dest: Path) -> None:
+    """Refuse, before any work, an output that cannot be written or would overwrite other data.
 
-    An existing ``dest`` is replaced only if it is an aeromanip result (it holds meta.json) or
-    empty; anything else is refused. On an exception the temporary folder is removed."""
+    ``dest`` may be missing (it is created, with its parents), empty, or an earlier aeromanip
+    result (it holds meta.json, and is replaced)."""
     dest = Path(dest)
     if dest.exists() and not dest.is_dir():
         raise ConfigError(f"output '{dest}': exists and is not a folder")
     if dest.is_dir() and any(dest.iterdir()) and not (dest / MARKER).exists():
         raise ConfigError(f"output '{dest}': exists and is not an aeromanip result folder; choose another --out")
+    ancestor = dest.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"output '{dest}': cannot be created, '{ancestor}' is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ConfigError(f"output '{dest}': cannot write in '{ancestor}' (permission denied)")
+
+
+@contextlib.contextmanager
+def atomic_folder(dest: Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``dest``; on success it replaces ``dest`` in one rename.
+
+    ``dest`` is checked by :func:`check_destination` first. On an exception the temporary folder
+    is removed and ``dest`` is left as it was."""
+    dest = Path(dest)
+    check_destination(dest)
     parent = dest.parent if str(dest.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
