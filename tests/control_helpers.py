@@ -8,7 +8,7 @@ of mass and inertia), so that the tests do not check the code under test against
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -21,7 +21,7 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 STOWED_DEG = (-80.0, 164.0)  # paper, Section V
 
 
-@lru_cache(maxsize=None)
+@cache
 def cfg_of(*overrides: str):
     """``load_config`` with overrides, cached (configs are frozen)."""
     return load_config(overrides=list(overrides))

@@ -10,7 +10,8 @@ time (measured 22 s against 7 s for one control update) for no measurable gain, 
 between compiled functions without the runtime costs a few nanoseconds.
 
 ``entry``: functions called from Python or forming a loop (a plant derivative, an integrator
-step, a rollout, a simulation). Cached on disk, so a warm start does not recompile.
+step, a rollout, a simulation). Cached on disk, so a warm start does not recompile; the cache
+folder is keyed by a hash of the package's sources (below).
 
 All are compiled without numba's runtime (``_nrt=False``): the core never allocates, and
 without the runtime the compiler refuses any code that would, so "allocation-free in the step"
@@ -19,7 +20,32 @@ which measured 40 % of a plant evaluation (175 ns -> 108 ns). All run as plain P
 ``NUMBA_DISABLE_JIT=1``.
 """
 
+import hashlib
+import os
+from pathlib import Path
+
+import numba
 from numba import njit
+
+
+def _source_keyed_cache_dir() -> str:
+    """A numba cache folder keyed by the hash of every source file of the package.
+
+    numba invalidates a cached function when *its own* file changes, not when a function it
+    calls (and has compiled into itself) changes in another file: after an edit to, say, the
+    controller, the cached simulation loop would still run the old controller. Keying the whole
+    cache on the package's sources makes any edit recompile everything once."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "aeromanip"
+    return str(base / f"numba-{h.hexdigest()[:16]}")
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's explicit choice wins
+    numba.config.CACHE_DIR = _source_keyed_cache_dir()
 
 kernel = njit(cache=True, inline="always", _nrt=False)
 block = njit(cache=True, _nrt=False)

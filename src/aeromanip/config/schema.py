@@ -158,7 +158,9 @@ class AttitudeGains:
     quat_filter_xi: float = _f("-", "Eq. 39 quaternion filter damping ratio", "positive")
     use_jdot: bool = _f("-", "keep the J_dot terms of Eq. 31/36 (false: ablation)")
     use_tau_arm_ff: bool = _f("-", "keep the -tau_arm feed-forward of Eq. 36 (false: ablation)")
-    use_rate_filter: bool = _f("-", "omega_c_dot from the Eq. 38 filter (false: omega_c_dot = 0)")
+    use_rate_filter: bool = _f(
+        "-", "omega_c, omega_c_dot from the Eq. 38 filter (false: omega_c_dot computed analytically)"
+    )
     use_quat_filter: bool = _f("-", "q_d, omega_d from the Eq. 39 filter (false: q_d = q_d^o, omega_d = 0)")
 
 

@@ -23,7 +23,10 @@ is ``tau = -K2 (omega + K1 eps~) - eps~ - 1/2 J0 K1 omega - tau_arm``, i.e.
 ``-(K2 K1 + I) eps~ - (K2 + 1/2 J0 K1) omega - tau_arm``. The PD with
 ``Kp = K2 K1 + I`` and ``Kd = K2 + 1/2 J0 K1`` (``J0`` = J_tot at the initial pose) therefore has
 the same linearised closed-loop poles; the one difference left is that it does not compensate
-the arm (no ``tau_arm``, ``J(theta)`` or ``J_dot``).
+the arm (no ``tau_arm``, ``J(theta)`` or ``J_dot``). The match is exact for the law with the
+analytic ``omega_c_dot`` (``use_rate_filter = false``); the Eq. 38 command filter adds dynamics
+of its own, and with the default ``w_n = 50`` rad/s the backstepping's slowest poles sit at
+-6.56 1/s against the PD's -5.15 1/s (the gap shrinks as ``1/w_n``; tests/test_control_attitude.py).
 """
 
 from __future__ import annotations

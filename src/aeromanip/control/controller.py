@@ -23,6 +23,7 @@ from aeromanip.control.attitude import (
     error_rate,
     pd_torque,
     virtual_rate,
+    virtual_rate_derivative,
 )
 from aeromanip.control.filters import quat_filter_step, rate_filter_step
 from aeromanip.control.layout import (
@@ -139,8 +140,9 @@ def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.n
     k1 = vec3(cpar, C_K1)
     wco = virtual_rate(qe, wd, k1)
     if cpar[C_USE_RATE_FILTER] == 0.0:
+        # the law of Section IV-B without the command filter: omega_c_dot in closed form
         wc = wco
-        wc_dot = (0.0, 0.0, 0.0)
+        wc_dot = virtual_rate_derivative(qe, w, wd, wd_dot, k1)
     else:
         if cst[S_INIT] == 0.0:
             for k in range(3):

@@ -37,7 +37,7 @@ C_KP_ARM = 47  # computed-torque proportional gain, 1/s^2
 C_KD_ARM = 48  # computed-torque derivative gain, 1/s
 C_USE_JDOT = 49  # 1: keep the J_dot terms of Eq. 31/36; 0: drop them (ablation)
 C_USE_TAU_ARM_FF = 50  # 1: keep the -tau_arm feed-forward of Eq. 36; 0: drop it
-C_USE_RATE_FILTER = 51  # 1: omega_c_dot from the Eq. 38 filter; 0: omega_c = omega_c^o, omega_c_dot = 0
+C_USE_RATE_FILTER = 51  # 1: omega_c, omega_c_dot from the Eq. 38 filter; 0: omega_c = omega_c^o, analytic omega_c_dot
 C_USE_QUAT_FILTER = 52  # 1: q_d, omega_d, omega_d_dot from the Eq. 39 filter; 0: q_d = q_d^o, omega_d = 0
 C_DT_ATT = 53  # attitude (and arm) update period, s
 C_DT_POS = 54  # position update period, s
