@@ -12,6 +12,7 @@ from aeromanip.config.schema import Config
 from aeromanip.control.layout import CONTROLLER_KINDS
 from aeromanip.scenarios.loader import Plan, load_scenario, plan
 from aeromanip.scenarios.schema import Scenario
+from aeromanip.sim.plants import PLANTS
 from aeromanip.sim.run import Trajectory, closed_loop, settings_vector, simulate_settings
 
 
@@ -19,6 +20,7 @@ from aeromanip.sim.run import Trajectory, closed_loop, settings_vector, simulate
 class RunResult:
     scenario: Scenario
     controller: str
+    plant: str
     cfg: Config
     plan: Plan
     seed: int
@@ -29,7 +31,7 @@ class RunResult:
         return {
             "scenario": self.scenario.name,
             "controller": self.controller,
-            "plant": "paper",
+            "plant": self.plant,
             "seed": self.seed,
             "version": __version__,
         }
@@ -51,11 +53,14 @@ def run_scenario(
     overrides: Sequence[str] = (),
     seed: int | None = None,
     with_log: bool = True,
+    plant: str = "paper",
 ) -> RunResult:
-    """Run ``scenario`` with ``controller`` (``backstepping`` or ``pd``) with sensor noise and
-    wind from the config; ``seed`` overrides ``simulation.seed``."""
+    """Run ``scenario`` with ``controller`` (``backstepping`` or ``pd``) on ``plant`` (``paper``
+    or ``full``) with sensor noise and wind from the config; ``seed`` overrides ``simulation.seed``."""
     if controller not in CONTROLLER_KINDS:
         raise ConfigError(f"controller '{controller}': unknown (known: {', '.join(CONTROLLER_KINDS)})")
+    if plant not in PLANTS:
+        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANTS)})")
     sc, cfg = resolve(scenario, config, overrides)
     pl = plan(sc, cfg)
     seed = cfg.simulation.seed if seed is None else seed
@@ -71,5 +76,5 @@ def run_scenario(
         reach_end=pl.reach_end,
         grasp_window=sc.object.grasp_window,
     )
-    tr = simulate_settings(setup, sv, pl.ref_t, pl.ref_wp, pl.arm_t, pl.arm_wp, with_log=with_log)
-    return RunResult(sc, controller, cfg, pl, seed, tr, metrics_dict(tr.metrics, cfg.simulation.dt))
+    tr = simulate_settings(setup, sv, pl.ref_t, pl.ref_wp, pl.arm_t, pl.arm_wp, with_log=with_log, plant=plant)
+    return RunResult(sc, controller, plant, cfg, pl, seed, tr, metrics_dict(tr.metrics, cfg.simulation.dt))

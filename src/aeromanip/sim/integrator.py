@@ -14,33 +14,34 @@ from aeromanip._jit import entry
 from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_F, X_Q
 from aeromanip.model.rotors import clip_thrust
 from aeromanip.quat import normalize_inplace
-from aeromanip.sim.plants import plant_derivative
+from aeromanip.sim.plants import PLANT_SCRATCH, plant_derivative
 
 
 def make_rk4_buffer(nx: int) -> np.ndarray:
-    """Scratch for :func:`rk4_step`: four stages and a trial state, shape (5, nx)."""
-    return np.zeros((5, nx))
+    """Scratch for :func:`rk4_step`: four stages, a trial state and the plant's scratch."""
+    return np.zeros((6, max(nx, PLANT_SCRATCH)))
 
 
 @entry
 def rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
     """Advance ``x`` in place by one classical RK4 step of ``dt`` seconds of plant ``plant``."""
     nx = x.shape[0]
-    k1 = kbuf[0]
-    k2 = kbuf[1]
-    k3 = kbuf[2]
-    k4 = kbuf[3]
-    xt = kbuf[4]
-    plant_derivative(plant, x, f_cmd, tau_j, dist, par, k1)
+    k1 = kbuf[0, :nx]
+    k2 = kbuf[1, :nx]
+    k3 = kbuf[2, :nx]
+    k4 = kbuf[3, :nx]
+    xt = kbuf[4, :nx]
+    ws = kbuf[5]
+    plant_derivative(plant, x, f_cmd, tau_j, dist, par, k1, ws)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * dt * k1[i]
-    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k2)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k2, ws)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * dt * k2[i]
-    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k3)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k3, ws)
     for i in range(nx):
         xt[i] = x[i] + dt * k3[i]
-    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k4)
+    plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k4, ws)
     h6 = dt / 6.0
     for i in range(nx):
         x[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])

@@ -11,20 +11,35 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import kernel
+from aeromanip.model.full_plant import WS_FULL, full_derivative
 from aeromanip.model.paper_plant import paper_derivative
 
 PLANT_PAPER = 0
-PLANTS = {"paper": PLANT_PAPER}
-PLANT_DOCS = {"paper": "the paper's model (Eq. 5-6 corrected): arm as a quasi-static mass distribution"}
+PLANT_FULL = 1
+PLANTS = {"paper": PLANT_PAPER, "full": PLANT_FULL}
+PLANT_DOCS = {
+    "paper": "the paper's model (Eq. 5-6 corrected): arm as a quasi-static mass distribution",
+    "full": "exact floating-base multibody dynamics of body, links and load (model/full_plant.py)",
+}
+PLANT_SCRATCH = WS_FULL  # scratch the largest plant needs
 
 
 @kernel
 def plant_derivative(
-    plant: int, x: np.ndarray, f_cmd: np.ndarray, tau_j: np.ndarray, dist: np.ndarray, par: np.ndarray, dx: np.ndarray
+    plant: int,
+    x: np.ndarray,
+    f_cmd: np.ndarray,
+    tau_j: np.ndarray,
+    dist: np.ndarray,
+    par: np.ndarray,
+    dx: np.ndarray,
+    ws: np.ndarray,
 ) -> None:
-    """``dx = f(x, u)`` of the selected plant (signature of ``paper_derivative``)."""
+    """``dx = f(x, u)`` of the selected plant; ``ws`` is scratch of length ``>= PLANT_SCRATCH``."""
     if plant == PLANT_PAPER:
         paper_derivative(x, f_cmd, tau_j, dist, par, dx)
+    elif plant == PLANT_FULL:
+        full_derivative(x, f_cmd, tau_j, dist, par, dx, ws)
     else:
         for i in range(dx.shape[0]):
             dx[i] = np.nan

@@ -15,7 +15,7 @@ from aeromanip.model.paper_plant import N_DIST
 from aeromanip.model.params import build_params, initial_state
 from aeromanip.sim import loop as S
 from aeromanip.sim.integrator import make_rk4_buffer
-from aeromanip.sim.plants import PLANT_PAPER
+from aeromanip.sim.plants import PLANTS
 
 
 @dataclass
@@ -133,8 +133,10 @@ def simulate_settings(
     arm_t: np.ndarray,
     arm_wp: np.ndarray,
     with_log: bool = True,
+    plant: str = "paper",
 ) -> Trajectory:
-    """Run with explicit settings; ``setup`` is left untouched (its arrays are copied)."""
+    """Run with explicit settings on ``plant`` (``paper`` or ``full``); ``setup`` is left
+    untouched (its arrays are copied)."""
     x = setup.x0.copy()
     n = int(setup.par[P_N_ROT])
     n_steps = int(sv[S.SV_N_STEPS])
@@ -143,7 +145,7 @@ def simulate_settings(
     log = np.full((rows, S.log_width(x.size, n)), np.nan)
     metrics = np.zeros(S.N_METRICS)
     S.simulate(
-        PLANT_PAPER,
+        PLANTS[plant],
         x,
         setup.par.copy(),
         setup.mpar.copy(),
@@ -177,9 +179,10 @@ def run(
     box: float = 1e3,
     with_noise: bool = False,
     with_wind: bool = False,
+    plant: str = "paper",
 ) -> Trajectory:
     """Simulate ``duration`` seconds, noise- and wind-free unless asked (tests, studies)."""
     sv = settings_vector(
         setup.cfg, duration, mode, log_every, with_noise, with_wind, tilt_limit=tilt_limit, box=box
     )
-    return simulate_settings(setup, sv, ref_t, ref_wp, arm_t, arm_wp)
+    return simulate_settings(setup, sv, ref_t, ref_wp, arm_t, arm_wp, plant=plant)
