@@ -84,10 +84,10 @@ def main() -> None:
     wp_t = np.array([0.0, 9.0, 12.0])
     wp_th = np.radians([[-80.0, 164.0], [-80.0, 164.0], [-30.0, 60.0]])
     n = 6
-    for name in ("backstepping", "pd"):
+    for name in ("backstepping", "pd", "backstepping-ff"):
         cpar = build_cpar(cfg, name)
         cst = make_controller_state()
-        bufs = (np.zeros(4), np.zeros(n), np.zeros(2 * n), np.zeros(2))
+        bufs = (np.zeros(4), np.zeros(n), np.zeros(2 * n + 72), np.zeros(2))
         _loop(100, 10.0, y, ref, wp_t, wp_th, mpar, cpar, cst, *bufs)
         times = []
         for _ in range(args.repeats):

@@ -335,7 +335,7 @@ def _f_package(setup, z):
     x = _attitude_rhs(setup, z, np.zeros(3))[1]
     cst = np.zeros(N_CST)
     cst[S_QD_RAW : S_QD_RAW + 4] = IDENTITY
-    tau = np.array(attitude_torque(x, setup.mpar, setup.cpar, cst))
+    tau = np.array(attitude_torque(x, setup.mpar, setup.cpar, cst, np.zeros(96)))
     return _attitude_rhs(setup, z, tau)[0]
 
 

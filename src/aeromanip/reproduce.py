@@ -24,7 +24,8 @@ from pathlib import Path
 from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
 from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, write_run_files
-from aeromanip.runner import run_scenario
+from aeromanip.runner import resolve, run_scenario
+from aeromanip.sim.plants import PLANTS
 from aeromanip.viz.animate import animate
 from aeromanip.viz.figures import scenario_figures
 
@@ -97,9 +98,15 @@ def reproduce(
     seed: int | None = None,
     with_animation: bool = True,
     progress: Callable[[str], None] = lambda s: sys.stderr.write(s + "\n"),
+    plant: str = "paper",
 ) -> dict:
-    """Run the paper's simulations and write everything into ``out``; returns the metrics."""
+    """Run the paper's simulations on ``plant`` and write everything into ``out``; returns the
+    metrics."""
     t_start = time.perf_counter()
+    for sc in SCENARIOS:  # every input error before any work or output
+        resolve(sc, config, overrides)
+    if plant not in PLANTS:
+        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANTS)})")
     metrics: dict[str, dict[str, dict]] = {}
     total = len(SCENARIOS) * len(CONTROLLERS)
     with atomic_folder(Path(out)) as tmp:
@@ -109,7 +116,7 @@ def reproduce(
                 i += 1
                 t0 = time.perf_counter()
                 progress(f"[{i}/{total}] {sc} with {c} ...")
-                r = run_scenario(sc, c, config, overrides, seed)
+                r = run_scenario(sc, c, config, overrides, seed, plant=plant)
                 run_dir = tmp / "runs" / f"{sc}-{c}"
                 run_dir.mkdir(parents=True)
                 write_run_files(r, run_dir)
@@ -122,7 +129,7 @@ def reproduce(
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         table = summary_table(metrics)
         (tmp / "summary.md").write_text("# aeromanip reproduce\n\n" + table, encoding="utf-8")
-        meta = {"version": __version__, "seed": seed, "command": " ".join(sys.argv), "config": config,
+        meta = {"version": __version__, "seed": seed, "plant": plant, "command": " ".join(sys.argv), "config": config,
                 "overrides": list(overrides)}
         (tmp / MARKER).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     progress(f"wrote {out} in {time.perf_counter() - t_start:.1f} s")

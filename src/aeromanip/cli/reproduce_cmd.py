@@ -20,11 +20,13 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         description="Run the paper's simulations (arm-sweep and grab, PD and backstepping) and write the "
         "runs, Figs. 4-7, an animation, metrics.json and a summary table into one folder.",
         epilog="examples:\n  aeromanip reproduce\n  aeromanip reproduce --out results-seed3 --seed 3\n"
-        "  aeromanip reproduce --set arm.pivot=[0,0,-0.08] --out results-pivot",
+        "  aeromanip reproduce --set arm.pivot=[0,0,-0.08] --out results-pivot\n"
+        "  aeromanip reproduce --plant full --out results-full",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts")
+    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default) or full (exact multibody)")
     p.add_argument("--no-animation", action="store_true", help="skip the animation")
     add_config(p)
     p.set_defaults(run=run_reproduce)
@@ -51,14 +53,18 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    metrics = reproduce(args.out, args.config, args.overrides, args.seed, not args.no_animation)
+    metrics = reproduce(args.out, args.config, args.overrides, args.seed, not args.no_animation, plant=args.plant)
     print(summary_table(metrics), end="")
     return 0
 
 
-def _single(folder: Path) -> tuple[str, dict]:
-    meta = json.loads((folder / MARKER).read_text())
-    return meta, {meta["controller"]: load_timeseries(folder)}
+def _single(folder: Path) -> tuple[dict, dict]:
+    try:
+        meta = json.loads((folder / MARKER).read_text())
+        scenario, controller = meta["scenario"], meta["controller"]
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError(f"result '{folder}': {MARKER} is not an aeromanip run's (no scenario/controller)") from None
+    return {"scenario": scenario, "controller": controller}, {controller: load_timeseries(folder)}
 
 
 def _check(folder: Path) -> None:
@@ -74,6 +80,8 @@ def run_plot(args: argparse.Namespace) -> int:
     _check(args.result)
     if (args.result / "runs").is_dir():
         paths = draw_collection(args.result, with_animation=False)
+        if not paths:
+            raise ConfigError(f"result '{args.result}': runs/ holds no run folders")
     else:
         meta, runs = _single(args.result)
         paths = scenario_figures(meta["scenario"], runs, args.result / "figures")
@@ -89,6 +97,8 @@ def run_animate(args: argparse.Namespace) -> int:
     _check(args.result)
     if (args.result / "runs").is_dir():
         coll = load_collection(args.result)
+        if not coll:
+            raise ConfigError(f"result '{args.result}': runs/ holds no run folders")
         name = "grab" if "grab" in coll else next(iter(coll))
         runs = coll[name]
     else:

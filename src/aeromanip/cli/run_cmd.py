@@ -15,6 +15,7 @@ from aeromanip.runner import run_scenario
 EXAMPLE = """examples:
   aeromanip run grab --controller backstepping --out results/grab-bs
   aeromanip run grab --controller pd --seed 3 --set control.attitude_rate=250 --out /tmp/grab-pd
+  aeromanip run grab --controller backstepping --plant full --out /tmp/grab-full
   aeromanip run my-scenario.toml --controller backstepping --config my-vehicle.toml --out out/
 """
 
@@ -30,6 +31,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
     )
     p.add_argument("scenario", help="grab, arm-sweep, hover, or a scenario .toml file (see aeromanip list)")
     p.add_argument("--controller", required=True, help="backstepping or pd")
+    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default) or full (exact multibody)")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts (default simulation.seed)")
     p.add_argument("--out", required=True, type=Path, help="result folder to write (replaced if it is a result)")
     add_config(p)
@@ -39,7 +41,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     check_destination(args.out)
-    result = run_scenario(args.scenario, args.controller, args.config, args.overrides, args.seed)
+    result = run_scenario(args.scenario, args.controller, args.config, args.overrides, args.seed, plant=args.plant)
     write_run(result, args.out)
     m = result.metrics
     status = f"DIVERGED at {m['diverged_at_s']:.3f} s: {m['diverged_reason']}" if m["diverged"] else "ok"

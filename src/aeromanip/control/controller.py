@@ -43,11 +43,13 @@ from aeromanip.control.layout import (
     C_USE_TAU_ARM_FF,
     C_WN_QUAT,
     C_XI_QUAT,
-    KIND_BACKSTEPPING,
+    KIND_BACKSTEPPING_FF,
+    KIND_PD,
     S_FTOT,
     S_INIT,
     S_QD,
     S_QD_RAW,
+    S_THDD_REF,
     S_WC,
     S_WC_DOT,
     S_WD,
@@ -63,12 +65,16 @@ from aeromanip.model.arm import (
     arm_trig,
     inertia_partials,
     inertia_rate,
+    inertia_rate_times,
     inertia_total,
 )
-from aeromanip.model.layout import P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
-from aeromanip.model.linalg import mat_from_array, vec3
+from aeromanip.model.full_plant import N_GEN, assemble
+from aeromanip.model.layout import P_DRAG_ROT, P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
+from aeromanip.model.linalg import cross, mat_from_array, matvec, solve3, vec3
 from aeromanip.model.rotors import allocate
 from aeromanip.quat import quat, rotmat
+
+_ZERO_DIST = np.zeros(9)
 
 
 def make_controller_state() -> np.ndarray:
@@ -128,13 +134,84 @@ def _desired_attitude(cpar: np.ndarray, cst: np.ndarray):
 
 
 @block
-def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray):
-    """The attitude law's torque (body axes, N m) for the measurement ``y``; advances filters."""
+def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, ws: np.ndarray, tau_law):
+    """The torque that makes the exact multibody body respond as the paper's model would to ``tau_law``.
+
+    The backstepping law is designed on Eq. 6, ``J omega_dot = tau + P`` with
+    ``P = tau_arm - J_dot omega - omega x J omega - c_w omega``. The exact body rows
+    (model/full_plant.py) are ``J omega_dot + M_wu u_dot + M_wth theta_dd = tau + r_w`` and
+    ``m_tot u_dot + M_uw omega_dot + M_uth theta_dd = r_u``: the links' relative momentum and
+    the coupling of every mass with the body's acceleration. Eliminating ``u_dot`` gives
+    ``J_eff omega_dot = tau + r_w'`` with ``J_eff = J - M_wu M_uw / m_tot`` and
+    ``r_w' = r_w - M_wu (r_u - M_uth theta_dd) / m_tot - M_wth theta_dd``. With the arm's
+    *reference* joint acceleration for ``theta_dd``, the torque
+    ``tau = J_eff J^-1 (tau_law + P) - r_w'`` gives the exact body the angular acceleration the
+    law intended. Returns that torque (body axes, N m). ``ws``: scratch >= full_plant.WS_FULL."""
+    n = N_GEN
+    M = ws[0 : n * n]
+    r = ws[n * n : n * n + n]
+    assemble(y, cst[S_FTOT], (0.0, 0.0, 0.0), (0.0, 0.0), _ZERO_DIST, mpar, M, r)
+    a0 = cst[S_THDD_REF]
+    a1 = cst[S_THDD_REF + 1]
+    m_tot = M[0]
+    # translational rows without the omega_dot part: (r_u - M_uth theta_dd) / m_tot
+    b = (
+        (r[0] - M[6] * a0 - M[7] * a1) / m_tot,
+        (r[1] - M[n + 6] * a0 - M[n + 7] * a1) / m_tot,
+        (r[2] - M[2 * n + 6] * a0 - M[2 * n + 7] * a1) / m_tot,
+    )
+    q = quat(y, X_Q)
+    w = vec3(y, X_W)
+    thd = (y[X_THD], y[X_THD + 1])
+    trig = arm_trig((y[X_TH], y[X_TH + 1]))
+    rho = arm_positions(trig, mpar)
+    J = inertia_total(trig, mpar, rho)
+    jdw = inertia_rate_times(trig, mpar, rho, arm_position_partials(trig, mpar), thd, w)
+    tau_arm = arm_gravity_torque(rotmat(q), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    gyro = cross(w, matvec(J, w))
+    cw = mpar[P_DRAG_ROT]
+    wdot = solve3(
+        J,
+        (
+            tau_law[0] + tau_arm[0] - jdw[0] - gyro[0] - cw * w[0],
+            tau_law[1] + tau_arm[1] - jdw[1] - gyro[1] - cw * w[1],
+            tau_law[2] + tau_arm[2] - jdw[2] - gyro[2] - cw * w[2],
+        ),
+    )
+    return (
+        _ff_row(0, M, r, b, a0, a1, wdot, m_tot),
+        _ff_row(1, M, r, b, a0, a1, wdot, m_tot),
+        _ff_row(2, M, r, b, a0, a1, wdot, m_tot),
+    )
+
+
+@kernel
+def _ff_row(i: int, M, r, b, a0: float, a1: float, wdot, m_tot: float) -> float:
+    """Row ``i`` of ``J_eff omega_dot - r_w'`` (see :func:`arm_reaction_feedforward`)."""
+    n = N_GEN
+    row = (3 + i) * n
+    acc = -r[3 + i] + M[row + 6] * a0 + M[row + 7] * a1
+    for k in range(3):
+        mwu = M[row + k]
+        acc += mwu * b[k]
+        # J_eff = J - M_wu M_uw / m_tot, applied to omega_dot
+        jeff = M[row + 3 + k]
+        for j in range(3):
+            jeff -= M[row + j] * M[j * n + 3 + k] / m_tot
+        acc += jeff * wdot[k]
+    return acc
+
+
+@block
+def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, ws: np.ndarray):
+    """The attitude law's torque (body axes, N m) for the measurement ``y``; advances filters.
+    ``ws``: scratch of length >= full_plant.WS_FULL (used by ``backstepping-ff``)."""
     q = quat(y, X_Q)
     w = vec3(y, X_W)
     qd, wd, wd_dot = _desired_attitude(cpar, cst)
     qe = attitude_error(q, qd)
-    if int(cpar[C_KIND]) != KIND_BACKSTEPPING:
+    kind = int(cpar[C_KIND])
+    if kind == KIND_PD:
         cst[S_INIT] = 1.0
         return pd_torque(qe, error_rate(qe, w, wd), mat_from_array(cpar, C_KP_ATT), mat_from_array(cpar, C_KD_ATT))
     k1 = vec3(cpar, C_K1)
@@ -163,9 +240,12 @@ def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.n
     J = inertia_total(trig, mpar, rho)
     Jdot = inertia_rate(inertia_partials(trig, mpar, rho, arm_position_partials(trig, mpar)), thd)
     tau_arm = arm_gravity_torque(rotmat(q), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
-    return backstepping_torque(
+    tau = backstepping_torque(
         qe, w, wc, wc_dot, J, Jdot, tau_arm, vec3(cpar, C_K2), cpar[C_USE_JDOT] != 0.0, cpar[C_USE_TAU_ARM_FF] != 0.0
     )
+    if kind == KIND_BACKSTEPPING_FF:
+        return arm_reaction_feedforward(y, mpar, cst, ws, tau)
+    return tau
 
 
 @block
@@ -175,8 +255,8 @@ def attitude_update(
 ) -> int:
     """Attitude update: torque from the selected law, then the bounded allocation (shared by
     both laws) of ``[f_tot, tau]`` to rotor thrust commands ``f_cmd`` (N). ``wrench`` (4) and
-    ``tmp`` (2 n_rotors) are scratch. Returns the allocation's saturation flags."""
-    tau = attitude_torque(y, mpar, cpar, cst)
+    ``tmp`` (``>= max(2 n_rotors, WS_FULL)``) are scratch. Returns the allocation's saturation flags."""
+    tau = attitude_torque(y, mpar, cpar, cst, tmp)
     wrench[0] = cst[S_FTOT]
     wrench[1] = tau[0]
     wrench[2] = tau[1]
@@ -186,11 +266,14 @@ def attitude_update(
 
 @block
 def arm_update(
-    t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.ndarray, mpar: np.ndarray, cpar: np.ndarray
+    t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray
 ) -> tuple[float, float]:
-    """Computed-torque arm update toward the quintic reference through the waypoints, N m."""
+    """Computed-torque arm update toward the quintic reference through the waypoints, N m; keeps
+    the reference joint acceleration in ``cst`` (for the arm feed-forward of the attitude law)."""
     r0, rd0, rdd0 = joint_reference(t, wp_t, wp_theta, 0)
     r1, rd1, rdd1 = joint_reference(t, wp_t, wp_theta, 1)
+    cst[S_THDD_REF] = rdd0
+    cst[S_THDD_REF + 1] = rdd1
     return computed_torque(
         (y[X_TH], y[X_TH + 1]),
         (y[X_THD], y[X_THD + 1]),
@@ -210,8 +293,8 @@ def full_update(
 ) -> int:
     """Position + attitude + arm + allocation in one call (what one 1 kHz tick costs at most)."""
     position_update(y, ref, mpar, cpar, cst)
+    a, b = arm_update(t, y, wp_t, wp_theta, mpar, cpar, cst)
     flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
-    a, b = arm_update(t, y, wp_t, wp_theta, mpar, cpar)
     tau_j[0] = a
     tau_j[1] = b
     return flags

@@ -14,7 +14,8 @@ from __future__ import annotations
 # ---- controller kinds (C_KIND) ----
 KIND_BACKSTEPPING = 0
 KIND_PD = 1
-CONTROLLER_KINDS = {"backstepping": KIND_BACKSTEPPING, "pd": KIND_PD}
+KIND_BACKSTEPPING_FF = 2  # backstepping plus the feed-forward of the arm's reaction (full model)
+CONTROLLER_KINDS = {"backstepping": KIND_BACKSTEPPING, "pd": KIND_PD, "backstepping-ff": KIND_BACKSTEPPING_FF}
 
 # ---- gains ----
 C_KIND = 0  # which attitude law
@@ -53,4 +54,5 @@ S_WD_DOT = 16  # 3, omega_d_dot at the last update, rad/s^2
 S_QD_RAW = 19  # 4, unfiltered desired attitude q_d^o from the position loop (zero-order hold)
 S_FTOT = 23  # collective thrust command from the position loop, N (zero-order hold)
 S_INIT = 24  # 0 until the first update has initialised the filters at their inputs
-N_CST = 25
+S_THDD_REF = 25  # 2, the arm's reference joint acceleration at the last arm update, rad/s^2
+N_CST = 27

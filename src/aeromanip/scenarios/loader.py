@@ -12,6 +12,7 @@ import numpy as np
 from aeromanip.config.loader import ConfigError, build, read_toml
 from aeromanip.config.schema import Config
 from aeromanip.scenarios.schema import Scenario
+from aeromanip.sim.references import position_reference
 
 
 def builtin_scenarios() -> dict[str, str]:
@@ -134,8 +135,9 @@ def plan(sc: Scenario, cfg: Config) -> Plan:
     theta_reach = None
     if sc.arm.reach_start is not None and obj is not None:
         reach_end = sc.arm.reach_start + sc.arm.reach_duration
-        k = min(np.searchsorted(ref_t, reach_end, side="right"), len(ref_t)) - 1
-        p_hover, yaw = ref_wp[max(k, 0), :3], ref_wp[max(k, 0), 3]
+        ref = np.zeros(10)
+        position_reference(reach_end, ref_t, ref_wp, ref)  # where the reference is when the reach ends
+        p_hover, yaw = ref[:3], ref[9]
         d = obj - p_hover
         c, s = math.cos(yaw), math.sin(yaw)
         target_body = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])

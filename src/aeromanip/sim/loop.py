@@ -93,6 +93,14 @@ _ST_NOISE = 0  # 16 channels from here
 _ST_GUST = 32  # 3 axes
 
 
+_N_TMP = 2 * 12 + 72  # controller scratch: allocation (2 n_rot <= 24) and the full model (WS_FULL = 72)
+
+
+def work_size(n_rot: int, nx: int) -> int:
+    """Length of the scratch array :func:`simulate` needs."""
+    return 16 + n_rot + _N_TMP + nx
+
+
 def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
     """Column slices of a log row for a state of length ``nx`` and ``n_rot`` rotors."""
     o = {"t": slice(0, 1), "x": slice(1, 1 + nx)}
@@ -211,7 +219,7 @@ def simulate(
     waypoints (references.py); ``arm_t, arm_wp``: joint waypoints (rad); ``dist``: disturbance
     (paper_plant.N_DIST), its wind slots overwritten by the wind model; ``log``: rows
     ``(n_steps // log_every + 1, log_width)`` or a ``(0, w)`` array for no log; ``metrics``:
-    ``N_METRICS`` output; ``work``: scratch of length ``>= 16 + 3 n_rot + len(x)``."""
+    ``N_METRICS`` output; ``work``: scratch of length ``work_size(n_rot, len(x))``."""
     n = int(par[P_N_ROT])
     nx = x.shape[0]
     dt = sv[SV_DT]
@@ -224,8 +232,8 @@ def simulate(
     wrench = work[10:14]
     tau_j = work[14:16]
     f_cmd = work[16 : 16 + n]
-    tmp = work[16 + n : 16 + 3 * n]
-    y = work[16 + 3 * n : 16 + 3 * n + nx]
+    tmp = work[16 + n : 16 + n + _N_TMP]
+    y = work[16 + n + _N_TMP : 16 + n + _N_TMP + nx]
     seed = int(sv[SV_SEED])
     for i in range(N_METRICS):
         metrics[i] = 0.0
@@ -269,15 +277,15 @@ def simulate(
             position_reference(t, ref_t, ref_wp, ref)
             position_update(y, ref, mpar, cpar, cst)
         if k % n_att == 0:
+            a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst)
+            tau_j[0] = a
+            tau_j[1] = b
             flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
             metrics[M_N_ATT] += 1.0
             if flags != 0:
                 metrics[M_N_SAT] += 1.0
             for i in range(n):
                 f_max = max(f_max, f_cmd[i])
-            a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar)
-            tau_j[0] = a
-            tau_j[1] = b
         # metrics and log on the true state
         for i in range(n):
             f_act_max = max(f_act_max, x[nx - n + i])

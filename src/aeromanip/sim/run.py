@@ -159,10 +159,12 @@ def simulate_settings(
         setup.dist.copy(),
         log,
         metrics,
-        np.zeros(16 + 3 * n + x.size),
+        np.zeros(S.work_size(n, x.size)),
         make_rk4_buffer(x.size),
     )
-    last = int(metrics[S.M_STATUS_STEP]) // log_every + 1 if with_log else 0
+    # rows are written for the steps the run reached: all of them, or those before the divergence
+    reached = n_steps if metrics[S.M_STATUS] == S.STATUS_OK else int(metrics[S.M_STATUS_STEP]) - 1
+    last = reached // log_every + 1 if with_log else 0
     return Trajectory(log[:last], S.log_layout(x.size, n), metrics, float(sv[S.SV_DT]))
 
 

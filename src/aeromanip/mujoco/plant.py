@@ -1,0 +1,243 @@
+"""A MuJoCo plant with our state layout, inputs and disturbances.
+
+:class:`MujocoPlant` wraps the MJCF model of :mod:`aeromanip.mujoco.mjcf` so that it can stand in
+for our compiled plants: the state is our ``x`` (``model/layout.py``), the inputs are the
+commanded rotor thrusts ``f_cmd`` and joint torques ``tau_j``, the disturbance is our ``dist``
+(``[force world, torque body, wind world]``, ``model/paper_plant.py``).
+
+How each term of our plant is expressed in MuJoCo (so that nothing is evaluated once per step
+where our plant evaluates it per RK4 stage):
+
+* state: the free joint's qpos is ``[p, q]`` and its qvel ``[v world, omega body]`` (MuJoCo's
+  convention for free joints, checked by a test), the hinges carry ``theta``; the rotor thrusts
+  are the actuators' activations when the rotors lag.
+* rotors: ``general`` actuators with site transmission (force along the rotor site's z axis =
+  ``z_b``, yaw reaction ``s_i c f_i`` through the gear), ``ctrlrange`` = the thrust bounds, and
+  ``filter`` dynamics with time constant ``T``: ``act_dot = (clip(f_cmd) - act) / T`` is
+  integrated by MuJoCo's RK4 together with the rest of the state, as in our plant.
+* joint torques: motors with ``ctrlrange`` = the torque limits (our saturation).
+* drag: damping of the free joint's degrees of freedom, ``-c_v v`` on the world-axes translation
+  and ``-c_w omega`` on the body-axes rotation (``dof_damping``; MuJoCo's RK4 treats damping
+  explicitly, evaluated at every stage). Wind adds the constant ``c_v v_wind``.
+* external force (world) and torque (body): ``qfrc_applied`` on the free joint, whose
+  translational generalised force is a world force at O_h and whose rotational one a body-axes
+  torque, so both are held in the frames our plant holds them in.
+
+Joint damping, armature and contacts are off. For a comparison use the parameter vector
+:attr:`MujocoPlant.par` (built from :attr:`MujocoPlant.cfg`, with the epsilon link inertia that
+MuJoCo needs).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from aeromanip.config.schema import Config
+from aeromanip.model import layout as L
+from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND, N_DIST
+from aeromanip.model.params import build_params, rotor_positions
+from aeromanip.mujoco.mjcf import mjcf_from_config, mujoco_config
+from aeromanip.quat import quat_derivative, rotmat
+
+
+class MujocoPlant:
+    """The vehicle of ``cfg`` simulated by MuJoCo (module doc).
+
+    ``load_attached``: the load rides at the gripper from the start (a rigid point mass);
+    otherwise, when the load has mass, a free ``object`` body waits to be grasped
+    (:meth:`grasp`). ``object_pos``: its world position (default: the end effector at
+    ``cfg.initial``)."""
+
+    def __init__(self, cfg: Config, load_attached: bool = False, object_pos=None, visual: bool = False) -> None:
+        self.cfg = mujoco_config(cfg)
+        self.load_attached = bool(load_attached)
+        self.par = build_params(self.cfg, load_attached=self.load_attached)
+        self.xml = mjcf_from_config(self.cfg, self.load_attached, object_pos=object_pos, visual=visual)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.n_rotors = rotor_positions(self.cfg).shape[0]
+        self.nx = L.state_size(self.n_rotors)
+        self.lag = self.cfg.rotors.time_constant > 0.0
+        self.dt = m.opt.timestep
+        self._c_lin = self.cfg.drag.linear
+        root = m.joint("root")
+        self._q0 = int(root.qposadr[0])
+        self._v0 = int(root.dofadr[0])
+        self._qj = np.array([m.joint("joint1").qposadr[0], m.joint("joint2").qposadr[0]])
+        self._vj = np.array([m.joint("joint1").dofadr[0], m.joint("joint2").dofadr[0]])
+        self._vehicle_dofs = np.r_[np.arange(self._v0, self._v0 + 6), self._vj]
+        m.dof_damping[self._v0 : self._v0 + 3] = self.cfg.drag.linear
+        m.dof_damping[self._v0 + 3 : self._v0 + 6] = self.cfg.drag.angular
+        self._f_min = self.cfg.rotors.thrust_min
+        self._f_max = self.cfg.rotors.thrust_max
+        self._f_last = np.zeros(self.n_rotors)  # clipped last command (the thrust state without lag)
+        self._gripper = m.site("gripper").id
+        self.has_object = m.neq > 0
+        self.grasped = False
+        if self.has_object:
+            self._obj_body = m.body("object").id
+            obj = m.joint("object_free")
+            self._obj_q0 = int(obj.qposadr[0])
+            self._obj_v0 = int(obj.dofadr[0])
+            self._weld = m.equality("grasp").id
+        mujoco.mj_forward(m, self.data)
+
+    # ------------------------------------------------------------------ state
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Load our state ``x`` into MuJoCo (a grasped object is carried along)."""
+        d = self.data
+        q0, v0 = self._q0, self._v0
+        d.qpos[q0 : q0 + 3] = x[L.X_P : L.X_P + 3]
+        d.qpos[q0 + 3 : q0 + 7] = x[L.X_Q : L.X_Q + 4]
+        d.qpos[self._qj] = x[L.X_TH : L.X_TH + 2]
+        d.qvel[v0 : v0 + 3] = x[L.X_V : L.X_V + 3]
+        d.qvel[v0 + 3 : v0 + 6] = x[L.X_W : L.X_W + 3]
+        d.qvel[self._vj] = x[L.X_THD : L.X_THD + 2]
+        f = x[L.X_F : L.X_F + self.n_rotors]
+        if self.lag:
+            d.act[: self.n_rotors] = f
+        self._f_last[:] = f
+        if self.grasped:
+            self._snap_object()
+
+    def get_state(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Our state vector of the current MuJoCo state."""
+        d = self.data
+        x = np.empty(self.nx) if out is None else out
+        q0, v0 = self._q0, self._v0
+        x[L.X_P : L.X_P + 3] = d.qpos[q0 : q0 + 3]
+        x[L.X_Q : L.X_Q + 4] = d.qpos[q0 + 3 : q0 + 7]
+        x[L.X_TH : L.X_TH + 2] = d.qpos[self._qj]
+        x[L.X_V : L.X_V + 3] = d.qvel[v0 : v0 + 3]
+        x[L.X_W : L.X_W + 3] = d.qvel[v0 + 3 : v0 + 6]
+        x[L.X_THD : L.X_THD + 2] = d.qvel[self._vj]
+        x[L.X_F : L.X_F + self.n_rotors] = d.act[: self.n_rotors] if self.lag else self._f_last
+        return x
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # ------------------------------------------------------------------ inputs
+
+    def _apply_inputs(self, f_cmd, tau_j, dist) -> None:
+        d = self.data
+        n = self.n_rotors
+        d.ctrl[:n] = f_cmd
+        d.ctrl[n : n + 2] = tau_j
+        v0 = self._v0
+        qf = d.qfrc_applied
+        if dist is None:
+            qf[v0 : v0 + 6] = 0.0
+        else:
+            qf[v0 : v0 + 3] = dist[D_FORCE : D_FORCE + 3]
+            qf[v0 : v0 + 3] += self._c_lin * np.asarray(dist[D_WIND : D_WIND + 3])
+            qf[v0 + 3 : v0 + 6] = dist[D_TORQUE : D_TORQUE + 3]
+        if not self.lag:
+            np.clip(f_cmd, self._f_min, self._f_max, out=self._f_last)
+
+    def step(self, f_cmd, tau_j, dist=None, n_steps: int = 1) -> None:
+        """Advance ``n_steps`` MuJoCo RK4 steps of ``dt`` with the inputs held (zero-order hold)."""
+        self._apply_inputs(f_cmd, tau_j, dist)
+        mujoco.mj_step(self.model, self.data, n_steps)
+
+    def accelerations(self, x, f, tau_j, dist=None, dx: np.ndarray | None = None) -> np.ndarray:
+        """Our state derivative ``dx`` at ``x`` from MuJoCo's forward dynamics (``mj_forward``).
+
+        ``f``: commanded rotor thrusts (the actuators' controls), as for our plants."""
+        self.set_state(x)
+        self._apply_inputs(f, tau_j, dist)
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)
+        out = np.zeros(self.nx) if dx is None else dx
+        v0 = self._v0
+        out[L.X_P : L.X_P + 3] = x[L.X_V : L.X_V + 3]
+        out[L.X_V : L.X_V + 3] = d.qacc[v0 : v0 + 3]
+        out[L.X_Q : L.X_Q + 4] = quat_derivative(x[L.X_Q : L.X_Q + 4], x[L.X_W : L.X_W + 3])
+        out[L.X_W : L.X_W + 3] = d.qacc[v0 + 3 : v0 + 6]
+        out[L.X_TH : L.X_TH + 2] = x[L.X_THD : L.X_THD + 2]
+        out[L.X_THD : L.X_THD + 2] = d.qacc[self._vj]
+        out[L.X_F : L.X_F + self.n_rotors] = d.act_dot[: self.n_rotors] if self.lag else 0.0
+        return out
+
+    def generalized(self, x, f, tau_j, dist=None) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's mass matrix and right-hand side in *our* generalised velocity
+        ``nu = [u = R^T v, omega, theta_dot]``: ``(M, r)`` with ``M nu_dot = r``, comparable
+        with ``full_plant.assemble`` term by term.
+
+        MuJoCo's vehicle velocity is ``nu_mj = T nu`` with ``T = diag(R, I, I)``, so
+        ``M = T^T M_mj T`` and, since ``u_dot = R^T v_dot - omega x u``,
+        ``r = T^T (qfrc_smooth) - M [omega x u, 0, 0]`` (``qfrc_smooth`` = applied + actuator +
+        passive - bias, on the vehicle's eight degrees of freedom)."""
+        self.accelerations(x, f, tau_j, dist)
+        m, d = self.model, self.data
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, full)
+        idx = self._vehicle_dofs
+        M_mj = full[np.ix_(idx, idx)]
+        F_mj = d.qfrc_smooth[idx]
+        R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
+        T = np.eye(8)
+        T[0:3, 0:3] = R
+        M = T.T @ M_mj @ T
+        w = x[L.X_W : L.X_W + 3]
+        u = R.T @ x[L.X_V : L.X_V + 3]
+        s = np.zeros(8)
+        s[0:3] = np.cross(w, u)
+        return M, T.T @ F_mj - M @ s
+
+    # ------------------------------------------------------------------ grasp
+
+    def gripper_position(self) -> np.ndarray:
+        """World position of the end effector (after the last step or forward call)."""
+        return self.data.site_xpos[self._gripper].copy()
+
+    def _snap_object(self) -> None:
+        """Put the object at the gripper's pose with the gripper's velocity (weld satisfied)."""
+        m, d = self.model, self.data
+        d.qvel[self._obj_v0 : self._obj_v0 + 6] = 0.0
+        mujoco.mj_forward(m, d)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, d.site_xmat[self._gripper])
+        vel = np.empty(6)  # [angular, linear], world axes
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._gripper, vel, 0)
+        o, v = self._obj_q0, self._obj_v0
+        d.qpos[o : o + 3] = d.site_xpos[self._gripper]
+        d.qpos[o + 3 : o + 7] = quat
+        d.qvel[v : v + 3] = vel[3:6]
+        d.qvel[v + 3 : v + 6] = d.site_xmat[self._gripper].reshape(3, 3).T @ vel[0:3]
+        mujoco.mj_forward(m, d)
+
+    def object_position(self) -> np.ndarray:
+        """World position of the object to grasp."""
+        if not self.has_object:
+            raise RuntimeError("this model has no object (load attached, or load mass 0)")
+        return self.data.xpos[self._obj_body].copy()
+
+    def grasp(self) -> None:
+        """Close the gripper: the object is moved onto the gripper (with its velocity), the weld
+        is activated, and the object's gravity compensation is switched off, so that from now on
+        the vehicle carries it; ``par[P_M_LOAD]`` is set as in our simulation's grasp event."""
+        if not self.has_object:
+            raise RuntimeError("this model has no object (load attached, or load mass 0)")
+        self._snap_object()
+        self.data.eq_active[self._weld] = 1
+        self.model.body_gravcomp[self._obj_body] = 0.0
+        self.par[L.P_M_LOAD] = self.cfg.load.mass
+        self.grasped = True
+        mujoco.mj_forward(self.model, self.data)
+
+    def release(self) -> None:
+        """Open the gripper: the weld is deactivated and the object falls."""
+        if self.has_object:
+            self.data.eq_active[self._weld] = 0
+            self.par[L.P_M_LOAD] = 0.0
+            self.grasped = False
+
+
+def zero_dist() -> np.ndarray:
+    """A disturbance vector with no external load and no wind."""
+    return np.zeros(N_DIST)

@@ -1,0 +1,350 @@
+"""Cross-validation of our floating-base plant (model/full_plant.py) against MuJoCo, and of the
+paper plant against both.
+
+(a) Instantaneous: MuJoCo's forward dynamics (mj_forward, qacc) and our full_derivative at random
+    states agree to round-off.
+(b) Open loop over 3 s (fast arm, tilted and rotating body, varying thrusts, wind): MuJoCo's RK4
+    and our RK4 at the same dt agree to integration accuracy, and their gap shrinks ~16x when dt
+    halves (both are fourth order; a model error would not shrink). The same RK4 scheme around
+    the two derivatives agrees to round-off along the trajectory.
+(c) The paper plant against the full plant: large differences at representative states (the
+    arm's relative momentum, ~2 N m at fast arm motion) and a growing attitude gap in open loop.
+
+Run with ``-s`` to see the measured numbers.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from aeromanip.config.loader import load_config  # noqa: E402
+from aeromanip.model import arm as A  # noqa: E402
+from aeromanip.model import layout as L  # noqa: E402
+from aeromanip.model.full_plant import WS_FULL, full_derivative  # noqa: E402
+from aeromanip.model.paper_plant import N_DIST, paper_derivative  # noqa: E402
+from aeromanip.model.params import hover_trim  # noqa: E402
+from aeromanip.mujoco import crosscheck as C  # noqa: E402
+from aeromanip.mujoco.plant import MujocoPlant  # noqa: E402
+from aeromanip.sim.integrator import make_rk4_buffer, rk4_step  # noqa: E402
+from aeromanip.sim.plants import PLANT_FULL, PLANT_PAPER  # noqa: E402
+
+RICH = (
+    "arm.pivot=[0.02, -0.03, -0.08]",
+    "body.inertia=[[0.166, 0.01, -0.005], [0.01, 0.17, 0.003], [-0.005, 0.003, 0.33]]",
+    "arm.link1.com=0.12",
+    "arm.link1.inertia=[0.003, 0.0004, 0.0028]",
+    "arm.link2.com=0.17",
+    "arm.link2.inertia=[0.0025, 0.0002, 0.0024]",
+)
+CONFIGS = {"paper": (), "rich": RICH}
+
+
+@cache
+def plant(config: str, lag: float, load: bool, dt: float = 0.001) -> MujocoPlant:
+    overrides = [*CONFIGS[config], f"rotors.time_constant={lag}", f"simulation.dt={dt}"]
+    return MujocoPlant(load_config(overrides=overrides), load_attached=load)
+
+
+def fmt(d: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:.2e}" for k, v in d.items())
+
+
+# ---------------------------------------------------------------- (a) instantaneous
+
+
+@pytest.mark.parametrize("load", [False, True])
+@pytest.mark.parametrize("lag", [0.0, 0.02])
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_accelerations_match_mujoco(config, lag, load):
+    """300 random states (any attitude, body rates ~2 rad/s, any joint angles, joint rates
+    ~5 rad/s, thrusts within bounds) and random inputs (commands beyond the thrust and torque
+    limits included), disturbances and wind: every derivative block agrees with MuJoCo's to
+    1e-10 relative.
+
+    Why 1e-10: the two sides compute the same Newton-Euler physics by different algorithms
+    (MuJoCo: composite-rigid-body mass matrix, recursive Newton-Euler bias in spatial
+    coordinates, sparse LDL^T; ours: projected Newton-Euler per body in body axes, dense
+    Cholesky), so they differ only by round-off, about cond(M) eps ~ 1e3 * 2.2e-16 relative
+    (measured ~1e-15). Any physical term would show far above 1e-10: the smallest in the model,
+    the rotational drag 0.01 N m s at ~2 rad/s, moves omega_dot by ~1e-1 rad/s^2."""
+    pl = plant(config, lag, load)
+    par = pl.par
+    rng = np.random.default_rng(11)
+    ws = np.zeros(WS_FULL)
+    dx = np.zeros(pl.nx)
+    worst = dict.fromkeys(("v_dot", "omega_dot", "theta_ddot", "f_dot"), 0.0)
+    for _ in range(300):
+        x = C.random_state(rng, par)
+        f, tau, dist = C.random_inputs(rng, par)
+        dx_mj = pl.accelerations(x, f, tau, dist)
+        full_derivative(x, f, tau, dist, par, dx, ws)
+        np.testing.assert_array_equal(dx_mj[L.X_P : L.X_P + 3], dx[L.X_P : L.X_P + 3])
+        np.testing.assert_allclose(dx_mj[L.X_Q : L.X_Q + 4], dx[L.X_Q : L.X_Q + 4], rtol=0, atol=1e-15)
+        for k, v in C.block_errors(dx_mj, dx).items():
+            worst[k] = max(worst[k], v)
+    print(f"\n(a) {config} lag={lag} load={load}: max relative error {fmt(worst)}")
+    assert max(worst.values()) < 1e-10
+
+
+# ---------------------------------------------------------------- (b) open-loop trajectories
+
+DURATION = 3.0
+DTS = (0.002, 0.001, 0.0005)
+CASES = [("paper", 0.0, False), ("paper", 0.02, True), ("rich", 0.0, True)]
+
+
+@cache
+def runs(config: str, lag: float, load: bool):
+    """MuJoCo and our RK4 at each dt of DTS, sampled every 10 ms, plus our RK4 at dt = 125 us as
+    the reference; inputs on a 4 ms zero-order-hold grid, so every run integrates one ODE."""
+    out = {}
+    for dt in DTS:
+        pl = plant(config, lag, load, dt)
+        x0 = C.tumbling_initial_state(pl.par)
+        every = int(round(0.01 / dt))
+        out[dt] = C.open_loop_run(pl, PLANT_FULL, x0, C.fast_arm_inputs(pl.par), C.constant_dist(), DURATION, every)
+    pl = plant(config, lag, load, DTS[0])
+    ref = C.our_run(
+        PLANT_FULL, pl.par, C.tumbling_initial_state(pl.par), C.fast_arm_inputs(pl.par), C.constant_dist(),
+        0.000125, DURATION, every=80,
+    )
+    return out, ref
+
+
+@pytest.mark.parametrize(("config", "lag", "load"), CASES)
+def test_open_loop_trajectories_agree_to_integration_accuracy(config, lag, load):
+    """Same initial state (1 m up, tilted 20/-15/30 deg, rotating, arm swinging) and the same
+    inputs held per step (joint 1 at 95 % of its torque limit at 2.5 Hz, joint 2 at 30 % at
+    3.5 Hz, thrusts varying around hover, a force, a torque and wind) for 3 s: the largest gap
+    over the run between MuJoCo's RK4 and ours at dt = 1 ms is below 1e-8 m / 1e-8 rad / 1e-6 rad
+    on the joints. Both are fourth-order RK4 with identical inputs, so the gap is the
+    difference of two O(dt^4) global errors."""
+    out, _ = runs(config, lag, load)
+    gaps = {dt: C.max_difference(*out[dt]) for dt in DTS}
+    traj = out[DTS[1]][1]
+    print(f"\n(b) {config} lag={lag} load={load}: max |theta_dot| {np.abs(traj[:, L.X_THD:L.X_THD + 2]).max():.1f}"
+          f" rad/s, max |omega| {np.linalg.norm(traj[:, L.X_W:L.X_W + 3], axis=1).max():.2f} rad/s,"
+          f" max attitude change from the start {np.degrees(max(C.attitude_angle(traj[0, 6:10], r[6:10]) for r in traj)):.0f} deg")
+    for dt in DTS:
+        print(f"    dt {dt * 1e3:.1f} ms  MuJoCo vs ours: {fmt(gaps[dt])}")
+    g = gaps[0.001]
+    assert g["p"] < 1e-8 and g["att"] < 1e-8 and g["v"] < 1e-7 and g["w"] < 1e-7
+    assert g["th"] < 1e-6 and g["thd"] < 1e-5 and g["f"] < 1e-8
+
+
+@cache
+def model_floor(config: str, lag: float, load: bool, dt: float = 0.0005):
+    """The same RK4 scheme (``rk4_step_python``) around MuJoCo's derivative and around ours
+    over the 3 s run at ``dt``: the largest gap in the first second and over the whole run.
+    Only round-off separates the two, amplified by the chaotic arm (a 1e-15 kick to a joint
+    rate grows ~1e4-fold in 3 s), so this is the floor below which no integrator gap can be
+    resolved."""
+    pl = plant(config, lag, load, dt)
+    par = pl.par
+    x0 = C.tumbling_initial_state(par)
+    inputs = C.fast_arm_inputs(par)
+    dist = C.constant_dist()
+    xa = x0.copy()
+    xb = x0.copy()
+    first = dict.fromkeys(C.QUANTITIES, 0.0)
+    whole = dict.fromkeys(C.QUANTITIES, 0.0)
+    n = int(round(DURATION / dt))
+    for k in range(n):
+        f, tau = inputs(k * dt)
+        C.rk4_step_python(lambda x, f=f, tau=tau: pl.accelerations(x, f, tau, dist), xa, dt)
+        C.rk4_step_python(lambda x, f=f, tau=tau: C.normalized_derivative(full_derivative, x, f, tau, dist, par), xb, dt)
+        for q, v in C.state_difference(xa, xb).items():
+            whole[q] = max(whole[q], v)
+            if (k + 1) * dt <= 1.0 + 1e-12:
+                first[q] = max(first[q], v)
+    return first, whole
+
+
+@pytest.mark.parametrize(("config", "lag", "load"), CASES)
+def test_same_scheme_on_both_derivatives_agrees_to_round_off(config, lag, load):
+    """Our RK4 scheme (in Python) around MuJoCo's forward dynamics and around our full plant
+    (reading the quaternion normalised inside the RK4 stages, as MuJoCo does), 3 s of the open-
+    loop run at 0.5 ms: the trajectories agree to ~1e-13 over the first second and to round-off
+    amplified by the chaotic arm after 3 s, i.e. the two models agree at every one of the 24000
+    stage states, not only at sampled ones."""
+    first, whole = model_floor(config, lag, load)
+    print(f"\n(b) same RK4 scheme on both derivatives, {config} lag={lag} load={load}, dt 0.5 ms:")
+    print(f"    max gap over 1 s: {fmt(first)}")
+    print(f"    max gap over 3 s: {fmt(whole)}")
+    assert max(first.values()) < 1e-11
+    assert max(whole.values()) < 1e-7
+
+
+@pytest.mark.parametrize(("config", "lag", "load"), CASES)
+def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
+    """Halving dt from 2 ms to 1 ms shrinks the MuJoCo-vs-ours gap ~16x (2^4: it is integration
+    error, not model error, which would stay), and each integrator's own error against a
+    125 us reference shrinks ~16x too; the gap between the two is much smaller than either's
+    error (same tableau, same derivative: they differ only in how the quaternion is advanced
+    within and across the stages). From 1 ms to 0.5 ms each quantity either shrinks ~16x again
+    or has reached the round-off floor of :func:`model_floor`."""
+    out, ref = runs(config, lag, load)
+    gaps = {dt: C.max_difference(*out[dt]) for dt in DTS}
+    keys = ("p", "v", "att", "w", "th", "thd")
+    ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in keys}
+    ratio_fine = {k: gaps[0.001][k] / gaps[0.0005][k] for k in keys}
+    own = {}
+    for dt in DTS:
+        mj, us = out[dt]
+        assert mj.shape == ref.shape  # both sampled every 10 ms
+        own[dt] = (C.max_difference(mj, ref), C.max_difference(us, ref))
+    own_ratio_mj = {k: own[0.002][0][k] / own[0.001][0][k] for k in keys}
+    own_ratio_us = {k: own[0.002][1][k] / own[0.001][1][k] for k in keys}
+    _, floor = model_floor(config, lag, load)
+    print(f"\n(b) {config} lag={lag} load={load}")
+    print(f"    gap ratio 2->1 ms:   {fmt(ratio)}")
+    print(f"    gap ratio 1->0.5 ms: {fmt(ratio_fine)}")
+    print(f"    round-off floor (3 s, 0.5 ms): {fmt(floor)}")
+    for dt in DTS:
+        print(f"    dt {dt * 1e3:.1f} ms error vs reference: MuJoCo {fmt(own[dt][0])}")
+        print(f"    dt {dt * 1e3:.1f} ms error vs reference: ours   {fmt(own[dt][1])}")
+    print(f"    own-error ratio 2->1 ms: MuJoCo {fmt(own_ratio_mj)}; ours {fmt(own_ratio_us)}")
+    geo = float(np.exp(np.mean(np.log(list(ratio.values())))))
+    print(f"    geometric mean gap ratio 2->1 ms: {geo:.1f}")
+    assert 12.0 < geo < 21.0
+    assert all(10.0 < r < 26.0 for r in ratio.values())
+    for k in keys:
+        assert ratio_fine[k] > 10.0 or gaps[0.0005][k] < 3.0 * floor[k], k
+    for r in (own_ratio_mj, own_ratio_us):
+        assert all(12.0 < v < 24.0 for v in r.values())
+    for dt in DTS:
+        for k in keys:
+            assert gaps[dt][k] < 1e-3 * own[dt][1][k]
+
+
+# ---------------------------------------------------------------- (c) paper plant vs full plant
+
+
+def hover_state(par, theta, theta_dot) -> np.ndarray:
+    x = np.zeros(L.state_size(int(par[L.P_N_ROT])))
+    x[L.X_P + 2] = 1.0
+    x[L.X_Q] = 1.0
+    x[L.X_TH : L.X_TH + 2] = theta
+    x[L.X_THD : L.X_THD + 2] = theta_dot
+    x[L.X_F:] = hover_trim(x, par)
+    return x
+
+
+def paper_vs_full(pl, x, f, tau):
+    """(paper dx, full dx, MuJoCo dx, J_tot) at one state."""
+    par = pl.par
+    d = np.zeros(N_DIST)
+    dp = np.zeros(pl.nx)
+    df = np.zeros(pl.nx)
+    paper_derivative(x, f, tau, d, par, dp)
+    full_derivative(x, f, tau, d, par, df, np.zeros(WS_FULL))
+    dm = pl.accelerations(x, f, tau, d)
+    trig = A.arm_trig(x[L.X_TH : L.X_TH + 2])
+    J = np.array(A.inertia_total(trig, par, A.arm_positions(trig, par)))
+    return dp, df, dm, J
+
+
+QUINTIC_FROM = np.array([0.0, 0.0])  # stretched out along +y_b (Fig. 4's start)
+QUINTIC_TO = np.array([-np.pi / 2, 0.0])  # hanging straight down (Fig. 4's end)
+QUINTIC_T = 0.6  # s, the "fast arm motion" of model-notes
+
+
+def quintic_feedforward(par, t: float) -> np.ndarray:
+    """Fixed-base computed torque (no feedback) of a quintic joint move in 0.6 s from stretched out
+    to hanging (Fig. 4's move, fast), at hover attitude: what the paper's arm model needs to
+    follow it exactly; peak joint acceleration 25 rad/s^2."""
+    s = min(max(t / QUINTIC_T, 0.0), 1.0)
+    pos, vel, acc = (
+        10 * s**3 - 15 * s**4 + 6 * s**5,
+        (30 * s**2 - 60 * s**3 + 30 * s**4) / QUINTIC_T,
+        (60 * s - 180 * s**2 + 120 * s**3) / QUINTIC_T**2,
+    )
+    d = QUINTIC_TO - QUINTIC_FROM
+    th, thd, thdd = QUINTIC_FROM + pos * d, vel * d, acc * d
+    trig = A.arm_trig(th)
+    M11, M12, M22 = A.arm_mass_matrix(trig, par)
+    b = A.arm_bias(trig, thd, (0.0, 0.0, -par[L.P_G]), par, A.arm_position_partials(trig, par))
+    return np.array([M11 * thdd[0] + M12 * thdd[1] + b[0], M12 * thdd[0] + M22 * thdd[1] + b[1]])
+
+
+def test_paper_plant_differs_from_full_plant_at_fast_arm_motion():
+    """At hover with the arm moving fast, the paper plant's body angular acceleration misses the
+    arm's relative-momentum reaction: J_tot (omega_dot_full - omega_dot_paper) is a torque of
+    ~2 N m (model-notes: as large as the arm's gravity torque), and MuJoCo sides with the full
+    plant to round-off. Asserted large (> 1 N m at every state), so the test fails should the
+    full plant ever collapse onto the paper one."""
+    pl = plant("paper", 0.0, False)
+    par = pl.par
+    cases = {
+        "stretched out, swinging up": ((0.0, 0.0), (4.0, 0.0), (3.5, 0.5)),
+        "hanging, swinging fast": ((-np.pi / 2, 0.0), (5.0, -3.0), (3.0, -1.0)),
+        "stowed, unfolding": (tuple(np.radians([-80.0, 164.0])), (3.0, -4.0), (2.0, 1.0)),
+    }
+    print("\n(c) paper plant vs full plant at hover (level, at rest, hover-trim thrusts):")
+    for name, (th, thd, tau) in cases.items():
+        x = hover_state(par, th, thd)
+        dp, df, dm, J = paper_vs_full(pl, x, x[L.X_F:].copy(), np.array(tau))
+        dw = df[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]
+        torque = float(np.linalg.norm(J @ dw))
+        dv = float(np.linalg.norm(df[L.X_V : L.X_V + 3] - dp[L.X_V : L.X_V + 3]))
+        dth = np.abs(df[L.X_THD : L.X_THD + 2] - dp[L.X_THD : L.X_THD + 2]).max()
+        print(
+            f"    {name:27s} theta_dot {thd} rad/s, tau_j {tau} N m: |d omega_dot| {np.linalg.norm(dw):6.2f} rad/s^2"
+            f" = {torque:4.2f} N m, |d v_dot| {dv:5.2f} m/s^2, |d theta_ddot| {dth:5.1f} rad/s^2;"
+            f" MuJoCo vs full {np.abs(dm - df).max():.1e}"
+        )
+        assert torque > 1.0
+        assert np.abs(dm - df).max() < 1e-9 * max(np.abs(df).max(), 1.0)
+        assert np.linalg.norm(dm[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]) > 0.5 * np.linalg.norm(dw)
+    # along a fast arm move (the full plant's own trajectory, 0.6 s)
+    x = hover_state(par, QUINTIC_FROM, (0.0, 0.0))
+    f = x[L.X_F:].copy()
+    kbuf = make_rk4_buffer(x.size)
+    peak = 0.0
+    for k in range(int(round(QUINTIC_T / pl.dt))):
+        tau = quintic_feedforward(par, k * pl.dt)
+        dp, df, _, J = paper_vs_full(pl, x, f, tau)
+        peak = max(peak, float(np.linalg.norm(J @ (df[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]))))
+        rk4_step(PLANT_FULL, x, f, tau, np.zeros(N_DIST), par, pl.dt, kbuf)
+    print(f"    along a 0.6 s quintic move, stretched out -> hanging: peak torque-equivalent gap {peak:.2f} N m")
+    assert peak > 1.0
+
+
+def test_paper_plant_attitude_gap_grows_in_open_loop():
+    """Open loop from hover, arm stretched out: hover-trim thrusts held, the 0.6 s quintic move's
+    fixed-base feed-forward torques (then holding the hanging pose's feed-forward). The
+    attitude of the paper plant and the full plant drift apart (several degrees within the
+    move), MuJoCo stays with the full plant to ~1e-12 rad. Printed every 0.1 s."""
+    pl = plant("paper", 0.0, False)
+    par = pl.par
+    x0 = hover_state(par, QUINTIC_FROM, (0.0, 0.0))
+    f = x0[L.X_F:].copy()
+    xp, xf = x0.copy(), x0.copy()
+    pl.set_state(x0)
+    kbuf = make_rk4_buffer(x0.size)
+    d = np.zeros(N_DIST)
+    gaps = []
+    print("\n(c) open loop, attitude gap paper vs full (deg), MuJoCo vs full (rad), every 0.1 s:")
+    for k in range(1000):
+        tau = quintic_feedforward(par, k * pl.dt)
+        rk4_step(PLANT_PAPER, xp, f, tau, d, par, pl.dt, kbuf)
+        rk4_step(PLANT_FULL, xf, f, tau, d, par, pl.dt, kbuf)
+        pl.step(f, tau, d)
+        if (k + 1) % 100 == 0:
+            xm = pl.get_state()
+            gap = np.degrees(C.attitude_angle(xp[L.X_Q : L.X_Q + 4], xf[L.X_Q : L.X_Q + 4]))
+            gap_mj = C.attitude_angle(xm[L.X_Q : L.X_Q + 4], xf[L.X_Q : L.X_Q + 4])
+            tilt_p = np.degrees(C.attitude_angle(xp[L.X_Q : L.X_Q + 4], (1.0, 0.0, 0.0, 0.0)))
+            tilt_f = np.degrees(C.attitude_angle(xf[L.X_Q : L.X_Q + 4], (1.0, 0.0, 0.0, 0.0)))
+            print(f"    t {(k + 1) * pl.dt:.1f} s: paper vs full {gap:6.2f} deg (tilt {tilt_p:6.2f} / {tilt_f:6.2f} deg),"
+                  f" MuJoCo vs full {gap_mj:.1e} rad")
+            gaps.append(gap)
+            assert gap_mj < 1e-9
+    assert gaps[1] > 1.0  # 0.2 s into the move
+    assert gaps[5] > 10.0  # at the end of the move
+    assert all(b > a for a, b in zip(gaps, gaps[1:], strict=False))
