@@ -1,4 +1,4 @@
-"""Benchmark: RK4 steps of the compiled paper plant (issue: foundation).
+"""Benchmark: RK4 steps of the compiled plants (paper plant: foundation issue; full plant: issue 5).
 
 Prints the median wall time per RK4 step over repeated 20,000-step runs after warm-up (the plant
 alone: constant inputs, arm moving under constant joint torques, rotor lag on), and the time of
@@ -57,8 +57,6 @@ def main() -> None:
     from aeromanip.model.paper_plant import N_DIST
     from aeromanip.model.params import build_params, initial_state
     from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
-    from aeromanip.sim.plants import PLANT_PAPER
-
     cfg = load_config()
     par = build_params(cfg)
     x0 = initial_state(cfg, par)
@@ -68,18 +66,21 @@ def main() -> None:
     dist = np.zeros(N_DIST)
     kbuf = make_rk4_buffer(x0.size)
     dt = 1e-3
-    rollout_constant(PLANT_PAPER, x0.copy(), f_cmd, tau_j, dist, par, dt, 100, kbuf)  # warm-up
-    times = []
-    for _ in range(args.repeats):
-        x = x0.copy()
-        t = time.perf_counter()
-        rollout_constant(PLANT_PAPER, x, f_cmd, tau_j, dist, par, dt, args.steps, kbuf)
-        times.append(time.perf_counter() - t)
-        assert np.all(np.isfinite(x))
-    med = statistics.median(times)
-    print(f"paper plant RK4: {args.steps} steps x {args.repeats} runs")
-    print(f"  median {med / args.steps * 1e6:.3f} us/step  (min {min(times) / args.steps * 1e6:.3f}, "
-          f"max {max(times) / args.steps * 1e6:.3f}); {med * 1e3:.2f} ms per {args.steps} steps")
+    from aeromanip.sim.plants import PLANTS
+
+    for name, plant in PLANTS.items():
+        rollout_constant(plant, x0.copy(), f_cmd, tau_j, dist, par, dt, 100, kbuf)  # warm-up
+        times = []
+        for _ in range(args.repeats):
+            x = x0.copy()
+            t = time.perf_counter()
+            rollout_constant(plant, x, f_cmd, tau_j, dist, par, dt, args.steps, kbuf)
+            times.append(time.perf_counter() - t)
+            assert np.all(np.isfinite(x))
+        med = statistics.median(times)
+        print(f"{name} plant RK4: {args.steps} steps x {args.repeats} runs")
+        print(f"  median {med / args.steps * 1e6:.3f} us/step  (min {min(times) / args.steps * 1e6:.3f}, "
+              f"max {max(times) / args.steps * 1e6:.3f}); {med * 1e3:.2f} ms per {args.steps} steps")
     print(f"  first call, empty cache (compile): {cold:.2f} s")
     print(f"  first call, warm cache (median of 5): {warm:.2f} s  (includes Python start-up and imports)")
 
