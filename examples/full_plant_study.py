@@ -29,7 +29,8 @@ CONTROLLERS = ("pd", "backstepping", "backstepping-ff")
 
 
 def error_deg(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    return np.array([np.degrees(2 * np.arcsin(min(1.0, np.linalg.norm(attitude_error(a, b)[1:])))) for a, b in zip(q, qd)])
+    e = np.array([attitude_error(a, b) for a, b in zip(q, qd, strict=True)])
+    return np.degrees(2 * np.arcsin(np.clip(np.linalg.norm(e[:, 1:], axis=1), 0.0, 1.0)))
 
 
 def grab_table(plant: str) -> str:
@@ -56,7 +57,8 @@ def sweep_table(plant: str) -> str:
     for T in (0.6, 3.0):
         for c in CONTROLLERS:
             s = closed_loop(cfg, c)
-            hold_attitude(s, np.array([1.0, 0.0, 0.0, 0.0]), mass_properties(cfg, np.zeros(2)).m_tot * cfg.environment.gravity)
+            weight = mass_properties(cfg, np.zeros(2)).m_tot * cfg.environment.gravity
+            hold_attitude(s, np.array([1.0, 0.0, 0.0, 0.0]), weight)
             arm_t = np.array([0.0, 0.5, 0.5 + T, 0.5 + 2 * T])
             arm_wp = np.radians([[0, 0], [0, 0], [-90, 0], [0, 0]])
             tr = run(s, 1.5 + 2 * T, np.array([0.0]), np.zeros((1, 4)), arm_t, arm_wp, mode="attitude", log_every=1,

@@ -143,9 +143,7 @@ def test_mass_properties(overrides):
         m, d, par = pl.model, pl.data, pl.par
         vehicle = [m.body(n).id for n in ("body", "link1", "link2")] + ([m.body("load").id] if attached else [])
         assert m.body_subtreemass[m.body("body").id] == pytest.approx(sum(m.body_mass[vehicle]), abs=1e-15)
-        assert m.body_subtreemass[m.body("body").id] == pytest.approx(
-            par[L.P_M_HEXA] + A.arm_mass(par), abs=1e-14
-        )
+        assert m.body_subtreemass[m.body("body").id] == pytest.approx(par[L.P_M_HEXA] + A.arm_mass(par), abs=1e-14)
         rng = np.random.default_rng(2)
         for _ in range(5):
             x = random_state(rng, par)
@@ -203,7 +201,7 @@ def test_grasp_weld_carries_the_object_like_the_rigid_load():
     mujoco.mj_forward(pl.model, pl.data)
     np.testing.assert_allclose(pl.object_position(), pl.gripper_position(), atol=1e-12)
     p_obj = pl.object_position()
-    f = x[L.X_F:].copy()
+    f = x[L.X_F :].copy()
     pl.step(f, np.array([0.5, 0.2]), None, 200)  # the arm moves away; the object stays
     np.testing.assert_allclose(pl.object_position(), p_obj, atol=1e-12)
     assert np.linalg.norm(pl.gripper_position() - p_obj) > 0.05
@@ -245,9 +243,9 @@ def test_state_round_trip_and_thrust_state():
         pl.step(f, np.zeros(2), None)
         xs = pl.get_state()
         if tc == 0.0:
-            np.testing.assert_array_equal(xs[L.X_F:], pl.cfg.rotors.thrust_max)
+            np.testing.assert_array_equal(xs[L.X_F :], pl.cfg.rotors.thrust_max)
         else:
-            assert np.all(xs[L.X_F:] > x[L.X_F:]) and np.all(xs[L.X_F:] < pl.cfg.rotors.thrust_max)
+            assert np.all(xs[L.X_F :] > x[L.X_F :]) and np.all(xs[L.X_F :] < pl.cfg.rotors.thrust_max)
 
 
 def test_params_of_the_plant_are_those_of_its_config():

@@ -50,8 +50,6 @@ from aeromanip.model.layout import (
     P_M2,
     P_M_HEXA,
     P_M_LOAD,
-    P_N_ROT,
-    P_T_ROT,
     X_F,
     X_P,
     X_Q,
@@ -62,7 +60,7 @@ from aeromanip.model.layout import (
 )
 from aeromanip.model.linalg import add, cross, matvec, scale, vec3
 from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND, joint_torque_sat
-from aeromanip.model.rotors import clip_thrust, rotor_lag_rate, rotor_wrench
+from aeromanip.model.rotors import acting_wrench
 from aeromanip.quat import quat, quat_derivative, rotate, rotate_inv
 
 N_GEN = 8  # generalised coordinates' velocity: u (3), omega (3), theta_dot (2)
@@ -239,19 +237,9 @@ def full_derivative(
     """State derivative of the exact multibody plant (module doc); same state, inputs and
     disturbances as :func:`aeromanip.model.paper_plant.paper_derivative`, plus scratch ``ws`` of
     length ``>= WS_FULL``."""
-    n = int(par[P_N_ROT])
     q = quat(x, X_Q)
     w = vec3(x, X_W)
-    if par[P_T_ROT] > 0.0:
-        f_tot, tau = rotor_wrench(x, par, X_F)
-        for i in range(n):
-            dx[X_F + i] = rotor_lag_rate(x[X_F + i], f_cmd[i], par)
-    else:
-        for i in range(n):
-            dx[X_F + i] = clip_thrust(f_cmd[i], par)  # output slots as scratch for the wrench
-        f_tot, tau = rotor_wrench(dx, par, X_F)
-        for i in range(n):
-            dx[X_F + i] = 0.0
+    f_tot, tau = acting_wrench(x, f_cmd, par, X_F, dx)  # rotor lag state or saturated command
     M = ws[0 : N_GEN * N_GEN]
     r = ws[N_GEN * N_GEN : N_GEN * N_GEN + N_GEN]
     assemble(x, f_tot, tau, tau_j, dist, par, M, r)

@@ -41,8 +41,6 @@ from aeromanip.model.layout import (
     P_DRAG_ROT,
     P_G,
     P_M_HEXA,
-    P_N_ROT,
-    P_T_ROT,
     P_TAU_J_MAX,
     X_F,
     X_P,
@@ -53,7 +51,7 @@ from aeromanip.model.layout import (
     X_W,
 )
 from aeromanip.model.linalg import cross, matvec, solve2, solve3, vec3
-from aeromanip.model.rotors import clip_thrust, rotor_lag_rate, rotor_wrench
+from aeromanip.model.rotors import acting_wrench
 from aeromanip.quat import quat, quat_derivative, rotmat
 
 # Layout of the disturbance input ``dist`` (length N_DIST).
@@ -84,7 +82,6 @@ def paper_derivative(
     w = vec3(x, X_W)
     th = (x[X_TH], x[X_TH + 1])
     thd = (x[X_THD], x[X_THD + 1])
-    n = int(par[P_N_ROT])
     g = par[P_G]
     R = rotmat(q)
     trig = arm_trig(th)
@@ -93,18 +90,7 @@ def paper_derivative(
     m_t = arm_mass(par)
     m_tot = par[P_M_HEXA] + m_t
 
-    # rotors: the thrust acting is the lag state, or the saturated command without lag
-    lagged = par[P_T_ROT] > 0.0
-    if lagged:
-        f_tot, tau = rotor_wrench(x, par, X_F)
-        for i in range(n):
-            dx[X_F + i] = rotor_lag_rate(x[X_F + i], f_cmd[i], par)
-    else:
-        for i in range(n):
-            dx[X_F + i] = clip_thrust(f_cmd[i], par)  # output slots as scratch for the wrench
-        f_tot, tau = rotor_wrench(dx, par, X_F)
-        for i in range(n):
-            dx[X_F + i] = 0.0
+    f_tot, tau = acting_wrench(x, f_cmd, par, X_F, dx)  # rotor lag state or saturated command
 
     # Eq. 5: translational dynamics of O_h, world axes
     cv = par[P_DRAG_LIN]

@@ -77,6 +77,26 @@ def rotor_lag_rate(f: float, f_cmd: float, par: np.ndarray) -> float:
 
 
 @kernel
+def acting_wrench(x, f_cmd, par: np.ndarray, i0: int, dx) -> tuple[float, tuple[float, float, float]]:
+    """The rotor wrench acting on the body and the rotor-state rates, for any plant.
+
+    With lag (``T > 0``) the thrust acting is the lag state ``x[i0:i0 + n]`` and
+    ``dx[i0:i0 + n]`` gets the lag rates; without lag it is the saturated command and the rates
+    are 0. Returns ``(f_tot, tau)`` (N, N m, body axes)."""
+    n = int(par[P_N_ROT])
+    if par[P_T_ROT] > 0.0:
+        for i in range(n):
+            dx[i0 + i] = rotor_lag_rate(x[i0 + i], f_cmd[i], par)
+        return rotor_wrench(x, par, i0)
+    for i in range(n):
+        dx[i0 + i] = clip_thrust(f_cmd[i], par)  # the output slots as scratch for the wrench
+    wrench = rotor_wrench(dx, par, i0)
+    for i in range(n):
+        dx[i0 + i] = 0.0
+    return wrench
+
+
+@kernel
 def _largest_feasible_step(f: np.ndarray, d: np.ndarray, n: int, lo: float, hi: float, s_max: float) -> float:
     """Largest ``s`` in [0, s_max] with ``lo <= f + s d <= hi`` elementwise (``f`` feasible)."""
     s = s_max

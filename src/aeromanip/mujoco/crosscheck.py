@@ -119,10 +119,11 @@ def fast_arm_inputs(par: np.ndarray, hold: float = 0.004) -> Inputs:
     """Open-loop inputs of the trajectory checks, sampled on a ``hold`` grid (zero-order hold):
 
     * joint 1: ``0.95 tau_max sin(2 pi 6 t)`` (joint accelerations ~50 rad/s^2, the relative-
-      momentum torque on the body ~4 N m), joint 2: ``0.3 tau_max sin(2 pi 6.5 t + 0.4)``. Link 2
-      is light: near its limit, or at the arm's pendulum frequencies (~1-3 Hz), open-loop
-      torques whip it up to ~100 rad/s and wind the joints round, a chaotic regime where RK4 at
-      1-2 ms is not yet in its asymptotic range; at 6 Hz the arm swings fast but stays bounded;
+      momentum torque on the body ~4 N m), joint 2: ``0.3 tau_max sin(2 pi 6.5 t + 0.4)``. With
+      the body falling and tumbling, link 1 swings over ~120 deg and the light link 2 turns over
+      at up to ~45 rad/s within 3 s: fast, chaotic, yet RK4 at 1-2 ms is in its asymptotic range.
+      Larger joint-2 torques or forcing near the arm's pendulum frequencies (~1-3 Hz) whip link 2
+      past 100 rad/s, where 2 ms steps no longer are;
     * rotors: the collective hover thrust +-5 % at 0.9 Hz plus +-0.3 N per rotor at 1.3 Hz with
       rotor-dependent phases (roll, pitch and yaw torques that vary)."""
     n = int(par[L.P_N_ROT])
@@ -209,7 +210,6 @@ def max_difference(ta: np.ndarray, tb: np.ndarray) -> dict[str, float]:
         for k, v in state_difference(a, b).items():
             out[k] = max(out[k], v)
     return out
-
 
 
 def rk4_step_python(deriv: Callable[[np.ndarray], np.ndarray], x: np.ndarray, dt: float) -> None:

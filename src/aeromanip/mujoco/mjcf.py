@@ -196,8 +196,7 @@ def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, 
     for k in (0, 1):
         lim = a.torque_limit[k]
         lines.append(
-            f"    <motor name={quoteattr(f'tau{k + 1}')} joint=\"joint{k + 1}\" gear=\"1\" "
-            f'ctrlrange="{_v([-lim, lim])}"/>'
+            f'    <motor name={quoteattr(f"tau{k + 1}")} joint="joint{k + 1}" gear="1" ctrlrange="{_v([-lim, lim])}"/>'
         )
     lines += ["  </actuator>", "</mujoco>", ""]
     return "\n".join(lines)

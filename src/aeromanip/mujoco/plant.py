@@ -35,7 +35,7 @@ import numpy as np
 
 from aeromanip.config.schema import Config
 from aeromanip.model import layout as L
-from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND, N_DIST
+from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND
 from aeromanip.model.params import build_params, rotor_positions
 from aeromanip.mujoco.mjcf import mjcf_from_config, mujoco_config
 from aeromanip.quat import quat_derivative, rotmat
@@ -175,7 +175,10 @@ class MujocoPlant:
         self.accelerations(x, f, tau_j, dist)
         m, d = self.model, self.data
         full = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, full)
+        try:
+            mujoco.mj_fullM(m, d, full)  # MuJoCo >= 4: (model, data, dst)
+        except TypeError:
+            mujoco.mj_fullM(m, full, d.qM)  # MuJoCo 3: (model, dst, qM)
         idx = self._vehicle_dofs
         M_mj = full[np.ix_(idx, idx)]
         F_mj = d.qfrc_smooth[idx]
@@ -236,8 +239,3 @@ class MujocoPlant:
             self.data.eq_active[self._weld] = 0
             self.par[L.P_M_LOAD] = 0.0
             self.grasped = False
-
-
-def zero_dist() -> np.ndarray:
-    """A disturbance vector with no external load and no wind."""
-    return np.zeros(N_DIST)
