@@ -25,7 +25,7 @@ from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
 from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, write_run_files
 from aeromanip.runner import resolve, run_scenario
-from aeromanip.sim.plants import PLANTS
+from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.viz.animate import animate
 from aeromanip.viz.figures import scenario_figures
 
@@ -105,8 +105,8 @@ def reproduce(
     t_start = time.perf_counter()
     for sc in SCENARIOS:  # every input error before any work or output
         resolve(sc, config, overrides)
-    if plant not in PLANTS:
-        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANTS)})")
+    if plant not in PLANT_NAMES:
+        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     metrics: dict[str, dict[str, dict]] = {}
     total = len(SCENARIOS) * len(CONTROLLERS)
     with atomic_folder(Path(out)) as tmp:

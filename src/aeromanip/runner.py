@@ -12,7 +12,7 @@ from aeromanip.config.schema import Config
 from aeromanip.control.layout import CONTROLLER_KINDS
 from aeromanip.scenarios.loader import Plan, load_scenario, plan
 from aeromanip.scenarios.schema import Scenario
-from aeromanip.sim.plants import PLANTS
+from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.sim.run import Trajectory, closed_loop, settings_vector, simulate_settings
 
 
@@ -55,12 +55,13 @@ def run_scenario(
     with_log: bool = True,
     plant: str = "paper",
 ) -> RunResult:
-    """Run ``scenario`` with ``controller`` (``backstepping`` or ``pd``) on ``plant`` (``paper``
-    or ``full``) with sensor noise and wind from the config; ``seed`` overrides ``simulation.seed``."""
+    """Run ``scenario`` with ``controller`` (``backstepping``, ``pd``, ``backstepping-ff``) on
+    ``plant`` (``paper``, ``full``, ``mujoco``) with sensor noise and wind from the config;
+    ``seed`` overrides ``simulation.seed``."""
     if controller not in CONTROLLER_KINDS:
         raise ConfigError(f"controller '{controller}': unknown (known: {', '.join(CONTROLLER_KINDS)})")
-    if plant not in PLANTS:
-        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANTS)})")
+    if plant not in PLANT_NAMES:
+        raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     sc, cfg = resolve(scenario, config, overrides)
     pl = plan(sc, cfg)
     seed = cfg.simulation.seed if seed is None else seed

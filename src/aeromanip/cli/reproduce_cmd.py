@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
     )
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts")
-    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default) or full (exact multibody)")
+    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
     p.add_argument("--no-animation", action="store_true", help="skip the animation")
     add_config(p)
     p.set_defaults(run=run_reproduce)
@@ -45,10 +46,17 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         "animate",
         help="redraw the animation of a result folder",
         description="Draw the animation (GIF; MP4 when ffmpeg exists) from a reproduce folder or a run folder.",
-        epilog="examples:\n  aeromanip animate results\n  aeromanip animate results/runs/grab-backstepping",
+        epilog="examples:\n  aeromanip animate results\n  aeromanip animate results/runs/grab-backstepping\n"
+        "  aeromanip animate results --renderer mujoco",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("result", type=Path, help="a reproduce folder or a run folder")
+    p.add_argument(
+        "--renderer",
+        choices=("matplotlib", "mujoco"),
+        default="matplotlib",
+        help="matplotlib side view (default) or MuJoCo's offscreen 3-D renderer (falls back to matplotlib)",
+    )
     p.set_defaults(run=run_animate)
 
 
@@ -105,6 +113,18 @@ def run_animate(args: argparse.Namespace) -> int:
         meta, runs = _single(args.result)
         name = meta["scenario"]
     cfg_doc = tomllib.loads(next(iter(runs.values()))["attrs"]["config_toml"])
-    for p in animate(runs, cfg_doc, args.result / "animation" / name):
+    out = args.result / "animation" / name
+    if args.renderer == "mujoco":
+        from aeromanip.viz.mujoco_render import RenderingUnavailableError, render
+
+        try:
+            paths = render(runs, cfg_doc, out.with_name(f"{name}-mujoco"))
+        except RenderingUnavailableError as exc:
+            sys.stderr.write(f"aeromanip animate: MuJoCo rendering unavailable here: {exc}; "
+                             "writing the matplotlib animation instead\n")
+            paths = animate(runs, cfg_doc, out)
+    else:
+        paths = animate(runs, cfg_doc, out)
+    for p in paths:
         print(p)
     return 0

@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
     )
     p.add_argument("scenario", help="grab, arm-sweep, hover, or a scenario .toml file (see aeromanip list)")
     p.add_argument("--controller", required=True, help="backstepping or pd")
-    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default) or full (exact multibody)")
+    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts (default simulation.seed)")
     p.add_argument("--out", required=True, type=Path, help="result folder to write (replaced if it is a result)")
     add_config(p)

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from aeromanip._jit import entry, kernel
+from aeromanip._jit import block, entry, kernel
 from aeromanip.control.controller import arm_update, attitude_update, position_update
 from aeromanip.control.layout import C_DT_ATT, C_DT_POS, C_USE_QUAT_FILTER, S_QD, S_QD_RAW
 from aeromanip.model.arm import arm_positions, arm_trig
@@ -97,8 +97,9 @@ _N_TMP = 2 * 12 + 72  # controller scratch: allocation (2 n_rot <= 24) and the f
 
 
 def work_size(n_rot: int, nx: int) -> int:
-    """Length of the scratch array :func:`simulate` needs."""
-    return 16 + n_rot + _N_TMP + nx
+    """Length of the scratch array :func:`simulate` needs (the last slot holds the allocation
+    flags between attitude updates)."""
+    return 16 + n_rot + _N_TMP + nx + 1
 
 
 def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
@@ -192,6 +193,148 @@ def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n,
         row[c + 21 + i] = dist[D_WIND + i]
 
 
+@block
+def start(x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray, work: np.ndarray) -> None:
+    """Initialise a run: metrics, the wind (stationary start of the gusts), the reference slot."""
+    seed = int(sv[SV_SEED])
+    for i in range(N_METRICS):
+        metrics[i] = 0.0
+    metrics[M_GRASP_TIME] = np.nan
+    metrics[M_EE_ERROR] = np.nan
+    metrics[M_MIN_EE_DIST] = np.inf
+    for i in range(3):
+        dist[D_WIND + i] = sv[SV_WIND + i] + sv[SV_GUST_SIGMA] * normal(seed, _ST_GUST + i, 0)
+    for i in range(work.shape[0]):
+        work[i] = 0.0
+
+
+@block
+def tick_control(
+    k: int,
+    x: np.ndarray,
+    par: np.ndarray,
+    mpar: np.ndarray,
+    cpar: np.ndarray,
+    cst: np.ndarray,
+    sv: np.ndarray,
+    ref_t: np.ndarray,
+    ref_wp: np.ndarray,
+    arm_t: np.ndarray,
+    arm_wp: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    metrics: np.ndarray,
+    work: np.ndarray,
+) -> bool:
+    """Everything at step ``k`` before the plant advances: the grasp event, the controllers at
+    their rates on the measurement, the metrics and the log row. Returns True at the step the
+    gripper closes (a plant outside numba, like MuJoCo, then attaches the load itself)."""
+    n = int(par[P_N_ROT])
+    nx = x.shape[0]
+    dt = sv[SV_DT]
+    t = k * dt
+    mode = int(sv[SV_MODE])
+    n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
+    n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
+    ref = work[0:10]
+    wrench = work[10:14]
+    tau_j = work[14:16]
+    f_cmd = work[16 : 16 + n]
+    tmp = work[16 + n : 16 + n + _N_TMP]
+    y = work[16 + n + _N_TMP : 16 + n + _N_TMP + nx]
+    i_flags = 16 + n + _N_TMP + nx
+    grasp_now = False
+    # events: the gripper, checked on the state at this instant
+    if sv[SV_OBJECT_ON] != 0.0:
+        reach_end_step = int(math.ceil(sv[SV_REACH_END] / dt - 1e-9))
+        grasp_last_step = int(math.floor((sv[SV_REACH_END] + sv[SV_GRASP_WINDOW]) / dt + 1e-9))
+        ee = end_effector_world(x, par)
+        dx, dy, dz = ee[0] - sv[SV_OBJECT], ee[1] - sv[SV_OBJECT + 1], ee[2] - sv[SV_OBJECT + 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        metrics[M_MIN_EE_DIST] = min(metrics[M_MIN_EE_DIST], d)
+        if k == reach_end_step:
+            metrics[M_EE_ERROR] = d
+        if metrics[M_GRASPED] == 0.0 and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
+            grasp_now = True
+            metrics[M_GRASPED] = 1.0
+            metrics[M_GRASP_TIME] = t
+            par[P_M_LOAD] = sv[SV_M_LOAD]
+            if sv[SV_KNOWS_LOAD] != 0.0:
+                mpar[P_M_LOAD] = sv[SV_M_LOAD]
+    # controllers at their rates, on the measurement
+    if k % n_att == 0 or (mode == MODE_POSITION and k % n_pos == 0):
+        measure(x, y, sv, k)
+    if mode == MODE_POSITION and k % n_pos == 0:
+        position_reference(t, ref_t, ref_wp, ref)
+        position_update(y, ref, mpar, cpar, cst)
+    if k % n_att == 0:
+        a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst)
+        tau_j[0] = a
+        tau_j[1] = b
+        flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
+        work[i_flags] = flags
+        metrics[M_N_ATT] += 1.0
+        if flags != 0:
+            metrics[M_N_SAT] += 1.0
+        for i in range(n):
+            metrics[M_MAX_THRUST] = max(metrics[M_MAX_THRUST], f_cmd[i])
+    # metrics and log on the true state
+    for i in range(n):
+        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[nx - n + i])
+    metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
+    if mode == MODE_POSITION:
+        e2 = (x[X_P] - ref[0]) ** 2 + (x[X_P + 1] - ref[1]) ** 2 + (x[X_P + 2] - ref[2]) ** 2
+        metrics[M_SUM_SQ_POS_ERR] += e2
+        metrics[M_N_POS_ERR] += 1.0
+        metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
+    log_every = int(sv[SV_LOG_EVERY])
+    if log.shape[0] > 0 and k % log_every == 0:
+        _write_log_row(
+            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[i_flags], par, dist, n,
+            metrics[M_GRASPED] != 0.0,
+        )
+    return grasp_now
+
+
+@block
+def tick_after(k: int, x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray) -> int:
+    """After the plant advanced from step ``k``: the gusts' next value and the divergence check.
+    Returns the status (``STATUS_OK`` or the cause, recorded in ``metrics``)."""
+    dt = sv[SV_DT]
+    a_g = math.exp(-dt / sv[SV_GUST_TAU])
+    b_g = sv[SV_GUST_SIGMA] * math.sqrt(1.0 - a_g * a_g)
+    seed = int(sv[SV_SEED])
+    for i in range(3):
+        dist[D_WIND + i] = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i]) + b_g * normal(
+            seed, _ST_GUST + i, k + 1
+        )
+    status = STATUS_OK
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            status = STATUS_NONFINITE
+    if status == STATUS_OK and tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > sv[SV_TILT_LIMIT]:
+        status = STATUS_TILT
+    box = sv[SV_BOX]
+    if status == STATUS_OK and (abs(x[X_P]) > box or abs(x[X_P + 1]) > box or abs(x[X_P + 2]) > box):
+        status = STATUS_BOX
+    if status != STATUS_OK:
+        metrics[M_STATUS] = status
+        metrics[M_STATUS_STEP] = k + 1
+    return status
+
+
+@kernel
+def finish(metrics: np.ndarray, n_steps: int) -> None:
+    if metrics[M_STATUS] == STATUS_OK:
+        metrics[M_STATUS_STEP] = n_steps
+
+
+def f_cmd_view(work: np.ndarray, n_rot: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rotor commands and joint torques the controllers hold in ``work`` (for a plant
+    stepped from Python)."""
+    return work[16 : 16 + n_rot], work[14:16]
+
+
 @entry
 def simulate(
     plant: int,
@@ -212,7 +355,8 @@ def simulate(
     kbuf: np.ndarray,
 ) -> None:
     """Run the closed loop of plant ``plant`` (sim/plants.py) from ``x`` (advanced in place)
-    with settings ``sv`` (``SV_*``).
+    with settings ``sv`` (``SV_*``): :func:`start`, then per step :func:`tick_control`, an RK4
+    step and :func:`tick_after`.
 
     ``par``: the plant's parameters and ``mpar`` the controller's model of them (both modified
     at the grasp: pass copies); ``cst``: controller state; ``ref_t, ref_wp``: position and yaw
@@ -221,102 +365,15 @@ def simulate(
     ``(n_steps // log_every + 1, log_width)`` or a ``(0, w)`` array for no log; ``metrics``:
     ``N_METRICS`` output; ``work``: scratch of length ``work_size(n_rot, len(x))``."""
     n = int(par[P_N_ROT])
-    nx = x.shape[0]
-    dt = sv[SV_DT]
     n_steps = int(sv[SV_N_STEPS])
-    log_every = int(sv[SV_LOG_EVERY])
-    mode = int(sv[SV_MODE])
-    n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
-    n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
-    ref = work[0:10]
-    wrench = work[10:14]
-    tau_j = work[14:16]
+    start(x, sv, dist, metrics, work)
     f_cmd = work[16 : 16 + n]
-    tmp = work[16 + n : 16 + n + _N_TMP]
-    y = work[16 + n + _N_TMP : 16 + n + _N_TMP + nx]
-    seed = int(sv[SV_SEED])
-    for i in range(N_METRICS):
-        metrics[i] = 0.0
-    metrics[M_GRASP_TIME] = np.nan
-    metrics[M_EE_ERROR] = np.nan
-    metrics[M_MIN_EE_DIST] = np.inf
-    # wind: stationary start of the Gauss-Markov gusts
-    a_g = math.exp(-dt / sv[SV_GUST_TAU])
-    b_g = sv[SV_GUST_SIGMA] * math.sqrt(1.0 - a_g * a_g)
-    for i in range(3):
-        dist[D_WIND + i] = sv[SV_WIND + i] + sv[SV_GUST_SIGMA] * normal(seed, _ST_GUST + i, 0)
-    for i in range(10):
-        ref[i] = 0.0
-    grasped = False
-    reach_end_step = int(math.ceil(sv[SV_REACH_END] / dt - 1e-9))
-    grasp_last_step = int(math.floor((sv[SV_REACH_END] + sv[SV_GRASP_WINDOW]) / dt + 1e-9))
-    obj = (sv[SV_OBJECT], sv[SV_OBJECT + 1], sv[SV_OBJECT + 2])
-    flags = 0
-    f_max = 0.0
-    f_act_max = 0.0
+    tau_j = work[14:16]
     for k in range(n_steps + 1):
-        t = k * dt
-        # events: the gripper, checked on the state at this instant
-        if sv[SV_OBJECT_ON] != 0.0:
-            ee = end_effector_world(x, par)
-            d = math.sqrt((ee[0] - obj[0]) ** 2 + (ee[1] - obj[1]) ** 2 + (ee[2] - obj[2]) ** 2)
-            metrics[M_MIN_EE_DIST] = min(metrics[M_MIN_EE_DIST], d)
-            if k == reach_end_step:
-                metrics[M_EE_ERROR] = d
-            if not grasped and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
-                grasped = True
-                metrics[M_GRASPED] = 1.0
-                metrics[M_GRASP_TIME] = t
-                par[P_M_LOAD] = sv[SV_M_LOAD]
-                if sv[SV_KNOWS_LOAD] != 0.0:
-                    mpar[P_M_LOAD] = sv[SV_M_LOAD]
-        # controllers at their rates, on the measurement
-        if k % n_att == 0 or (mode == 0 and k % n_pos == 0):
-            measure(x, y, sv, k)
-        if mode == MODE_POSITION and k % n_pos == 0:
-            position_reference(t, ref_t, ref_wp, ref)
-            position_update(y, ref, mpar, cpar, cst)
-        if k % n_att == 0:
-            a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst)
-            tau_j[0] = a
-            tau_j[1] = b
-            flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
-            metrics[M_N_ATT] += 1.0
-            if flags != 0:
-                metrics[M_N_SAT] += 1.0
-            for i in range(n):
-                f_max = max(f_max, f_cmd[i])
-        # metrics and log on the true state
-        for i in range(n):
-            f_act_max = max(f_act_max, x[nx - n + i])
-        metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
-        if mode == MODE_POSITION:
-            e2 = (x[X_P] - ref[0]) ** 2 + (x[X_P + 1] - ref[1]) ** 2 + (x[X_P + 2] - ref[2]) ** 2
-            metrics[M_SUM_SQ_POS_ERR] += e2
-            metrics[M_N_POS_ERR] += 1.0
-            metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
-        if log.shape[0] > 0 and k % log_every == 0:
-            _write_log_row(log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, grasped)
+        tick_control(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
         if k == n_steps:
             break
-        rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf)
-        for i in range(3):
-            dist[D_WIND + i] = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i]) + b_g * normal(
-                seed, _ST_GUST + i, k + 1
-            )
-        status = 0
-        for i in range(nx):
-            if not math.isfinite(x[i]):
-                status = STATUS_NONFINITE
-        if status == 0 and tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > sv[SV_TILT_LIMIT]:
-            status = STATUS_TILT
-        if status == 0 and (abs(x[X_P]) > sv[SV_BOX] or abs(x[X_P + 1]) > sv[SV_BOX] or abs(x[X_P + 2]) > sv[SV_BOX]):
-            status = STATUS_BOX
-        if status != 0:
-            metrics[M_STATUS] = status
-            metrics[M_STATUS_STEP] = k + 1
+        rk4_step(plant, x, f_cmd, tau_j, dist, par, sv[SV_DT], kbuf)
+        if tick_after(k, x, sv, dist, metrics) != STATUS_OK:
             break
-    if metrics[M_STATUS] == 0:
-        metrics[M_STATUS_STEP] = n_steps
-    metrics[M_MAX_THRUST] = f_max
-    metrics[M_MAX_THRUST_ACT] = f_act_max
+    finish(metrics, n_steps)

@@ -135,8 +135,8 @@ def simulate_settings(
     with_log: bool = True,
     plant: str = "paper",
 ) -> Trajectory:
-    """Run with explicit settings on ``plant`` (``paper`` or ``full``); ``setup`` is left
-    untouched (its arrays are copied)."""
+    """Run with explicit settings on ``plant`` (``paper``, ``full`` or ``mujoco``); ``setup`` is
+    left untouched (its arrays are copied)."""
     x = setup.x0.copy()
     n = int(setup.par[P_N_ROT])
     n_steps = int(sv[S.SV_N_STEPS])
@@ -144,6 +144,20 @@ def simulate_settings(
     rows = n_steps // log_every + 1 if with_log else 0
     log = np.full((rows, S.log_width(x.size, n)), np.nan)
     metrics = np.zeros(S.N_METRICS)
+    if plant == "mujoco":
+        from aeromanip.sim.mujoco_loop import simulate_mujoco
+
+        simulate_mujoco(
+            setup,
+            sv,
+            np.ascontiguousarray(ref_t, dtype=float),
+            np.ascontiguousarray(ref_wp, dtype=float),
+            np.ascontiguousarray(arm_t, dtype=float),
+            np.ascontiguousarray(arm_wp, dtype=float),
+            log,
+            metrics,
+        )
+        return _trajectory(log, metrics, sv, n_steps, log_every, with_log, x.size, n)
     S.simulate(
         PLANTS[plant],
         x,
@@ -162,10 +176,14 @@ def simulate_settings(
         np.zeros(S.work_size(n, x.size)),
         make_rk4_buffer(x.size),
     )
+    return _trajectory(log, metrics, sv, n_steps, log_every, with_log, x.size, n)
+
+
+def _trajectory(log, metrics, sv, n_steps, log_every, with_log, nx, n) -> Trajectory:
     # rows are written for the steps the run reached: all of them, or those before the divergence
     reached = n_steps if metrics[S.M_STATUS] == S.STATUS_OK else int(metrics[S.M_STATUS_STEP]) - 1
     last = reached // log_every + 1 if with_log else 0
-    return Trajectory(log[:last], S.log_layout(x.size, n), metrics, float(sv[S.SV_DT]))
+    return Trajectory(log[:last], S.log_layout(nx, n), metrics, float(sv[S.SV_DT]))
 
 
 def run(

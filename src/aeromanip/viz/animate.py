@@ -110,7 +110,11 @@ def animate(
                 a.axes.draw_artist(a)
         images.append(np.asarray(canvas.buffer_rgba())[:, :, :3].copy())
     plt.close(fig)
-    out = Path(out)
+    return write_frames(images, Path(out), fps)
+
+
+def write_frames(images: list[np.ndarray], out: Path, fps: int) -> list[Path]:
+    """RGB frames (H x W x 3 uint8) to ``<out>.gif``, and ``<out>.mp4`` when ffmpeg exists."""
     out.parent.mkdir(parents=True, exist_ok=True)
     gif = out.with_suffix(".gif")
     pil = [Image.fromarray(im).convert("P", palette=Image.Palette.ADAPTIVE, colors=64) for im in images]
@@ -122,6 +126,6 @@ def animate(
         h, w = images[0].shape[:2]
         cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
                "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", str(mp4)]
-        subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), check=True)
+        subprocess.run(cmd, input=b"".join(np.ascontiguousarray(im).tobytes() for im in images), check=True)
         paths.append(mp4)
     return paths

@@ -1,0 +1,52 @@
+"""The closed loop with MuJoCo as the plant: the same compiled controllers, sensors, events,
+metrics and log as :func:`aeromanip.sim.loop.simulate`, with the plant stepped by MuJoCo.
+
+The step is driven from Python (MuJoCo's step is a C call): per physics step one compiled
+:func:`~aeromanip.sim.loop.tick_control`, one ``mj_step`` (RK4) and one compiled
+:func:`~aeromanip.sim.loop.tick_after`, so everything but the plant is the code the compiled
+loop runs. The grasp is a weld constraint activated when the gripper closes (the object is put
+onto the gripper, within the grasp tolerance of where it was).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromanip.model.layout import P_N_ROT
+from aeromanip.sim import loop as S
+
+
+def simulate_mujoco(setup, sv: np.ndarray, ref_t, ref_wp, arm_t, arm_wp, log: np.ndarray, metrics: np.ndarray):
+    """Run ``setup`` (sim.run.ClosedLoop) on MuJoCo with settings ``sv``; fills ``log`` and
+    ``metrics`` like the compiled loop. Needs the ``mujoco`` package."""
+    try:
+        from aeromanip.mujoco.plant import MujocoPlant
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        from aeromanip.config.loader import ConfigError
+
+        raise ConfigError(f"plant 'mujoco': the mujoco package is not installed ({exc.msg})") from None
+    obj = sv[S.SV_OBJECT : S.SV_OBJECT + 3].copy() if sv[S.SV_OBJECT_ON] != 0.0 else None
+    plant = MujocoPlant(setup.cfg, load_attached=setup.cfg.load.attached, object_pos=obj)
+    par = plant.par.copy()  # kinematics for the events; the load joins it at the grasp
+    mpar = setup.mpar.copy()
+    cst = setup.cst.copy()
+    dist = setup.dist.copy()
+    x = setup.x0.copy()
+    plant.set_state(x)
+    n = int(par[P_N_ROT])
+    work = np.zeros(S.work_size(n, x.size))
+    n_steps = int(sv[S.SV_N_STEPS])
+    S.start(x, sv, dist, metrics, work)
+    f_cmd, tau_j = S.f_cmd_view(work, n)
+    args = (par, mpar, setup.cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
+    for k in range(n_steps + 1):
+        if S.tick_control(k, x, *args) and plant.has_object:
+            plant.grasp()
+        if k == n_steps:
+            break
+        plant.step(f_cmd, tau_j, dist)
+        plant.get_state(x)
+        if S.tick_after(k, x, sv, dist, metrics) != S.STATUS_OK:
+            break
+    S.finish(metrics, n_steps)
+    return x
