@@ -122,6 +122,19 @@ def main() -> None:
     rk4_step(PLANT_FULL, x0.copy(), f_cmd, tau_j, dist, par, dt, kbuf)
     results["rk4_step(PLANT_FULL) (Python loop)"] = median_us(ours_python, n_steps, repeats)
 
+    # the closed loop on each plant: the 20 s grab with backstepping (compiled ticks + the plant)
+    from aeromanip.runner import run_scenario
+
+    closed = {}
+    for plant in ("full", "mujoco"):
+        run_scenario("grab", "backstepping", plant=plant)  # warm-up / compile
+        ts = []
+        for _ in range(max(3, repeats // 2)):
+            t = time.perf_counter()
+            run_scenario("grab", "backstepping", plant=plant)
+            ts.append(time.perf_counter() - t)
+        closed[plant] = statistics.median(ts)
+
     # same trajectory? (a sanity check that the benchmark integrates the same thing)
     pl.set_state(x0)
     pl.step(f_cmd, tau_j, dist, n_steps=1000)
@@ -133,6 +146,8 @@ def main() -> None:
     print(f"mujoco {mujoco.__version__}; MuJoCo and ours after 1000 steps: max state difference {gap:.1e}")
     for name, (med, lo, hi) in results.items():
         print(f"  {name:48s} median {med:8.3f} us/step  (min {lo:.3f}, max {hi:.3f})")
+    for plant, sec in closed.items():
+        print(f"  closed-loop grab (20 s, backstepping) on {plant:6s}: median {sec:.3f} s = {sec / 20000 * 1e6:.1f} us/step")
 
 
 if __name__ == "__main__":
