@@ -147,7 +147,8 @@ def main() -> None:
     for name, (med, lo, hi) in results.items():
         print(f"  {name:48s} median {med:8.3f} us/step  (min {lo:.3f}, max {hi:.3f})")
     for plant, sec in closed.items():
-        print(f"  closed-loop grab (20 s, backstepping) on {plant:6s}: median {sec:.3f} s = {sec / 20000 * 1e6:.1f} us/step")
+        print(f"  closed-loop grab (20 s, backstepping) on {plant:6s}: median {sec:.3f} s"
+              f" = {sec / 20000 * 1e6:.1f} us/step")
 
 
 if __name__ == "__main__":
