@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aeromanip._jit import kernel
+from aeromanip._jit import block, kernel
 from aeromanip.model.linalg import Mat3, Vec3, add, cross, mat_t_vec, matvec, scale, sub
 from aeromanip.quat import Quat, quat_conj, quat_mul, rotmat
 
@@ -60,7 +60,7 @@ def virtual_rate(qe: Quat, wd, k1: Vec3) -> Vec3:
     return (rw[0] - k1[0] * qe[1], rw[1] - k1[1] * qe[2], rw[2] - k1[2] * qe[3])
 
 
-@kernel
+@block
 def virtual_rate_derivative(qe: Quat, w, wd, wd_dot, k1: Vec3) -> Vec3:
     """Analytic ``omega_c_dot`` of Eq. 26 (what the command filter of Eq. 38 replaces), rad/s^2.
 
@@ -81,7 +81,7 @@ def virtual_rate_derivative(qe: Quat, w, wd, wd_dot, k1: Vec3) -> Vec3:
     )
 
 
-@kernel
+@block
 def backstepping_torque(
     qe: Quat,
     w,
@@ -114,7 +114,7 @@ def backstepping_torque(
     )
 
 
-@kernel
+@block
 def pd_torque(qe: Quat, we: Vec3, Kp: Mat3, Kd: Mat3) -> Vec3:
     """Quaternion PD: ``tau = -Kp eps~ - Kd omega_e`` (N m), gains from :func:`pd_gains`."""
     return scale(add(matvec(Kp, (qe[1], qe[2], qe[3])), matvec(Kd, we)), -1.0)

@@ -65,7 +65,6 @@ from aeromanip.model.arm import (
     arm_trig,
     inertia_partials,
     inertia_rate,
-    inertia_rate_times,
     inertia_total,
 )
 from aeromanip.model.full_plant import N_GEN, assemble
@@ -134,6 +133,18 @@ def _desired_attitude(cpar: np.ndarray, cst: np.ndarray):
 
 
 @block
+def rotational_model(y: np.ndarray, mpar: np.ndarray):
+    """The controller's model of the paper's rotational dynamics at the measurement ``y``:
+    ``(J_tot, J_dot, tau_arm)`` (Eq. 6, 8, 11-12 corrected), from its parameters ``mpar``."""
+    trig = arm_trig((y[X_TH], y[X_TH + 1]))
+    rho = arm_positions(trig, mpar)
+    J = inertia_total(trig, mpar, rho)
+    Jdot = inertia_rate(inertia_partials(trig, mpar, rho, arm_position_partials(trig, mpar)), (y[X_THD], y[X_THD + 1]))
+    tau_arm = arm_gravity_torque(rotmat(quat(y, X_Q)), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    return J, Jdot, tau_arm
+
+
+@block
 def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, ws: np.ndarray, tau_law):
     """The torque that makes the exact multibody body respond as the paper's model would to ``tau_law``.
 
@@ -160,14 +171,9 @@ def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, w
         (r[1] - M[n + 6] * a0 - M[n + 7] * a1) / m_tot,
         (r[2] - M[2 * n + 6] * a0 - M[2 * n + 7] * a1) / m_tot,
     )
-    q = quat(y, X_Q)
     w = vec3(y, X_W)
-    thd = (y[X_THD], y[X_THD + 1])
-    trig = arm_trig((y[X_TH], y[X_TH + 1]))
-    rho = arm_positions(trig, mpar)
-    J = inertia_total(trig, mpar, rho)
-    jdw = inertia_rate_times(trig, mpar, rho, arm_position_partials(trig, mpar), thd, w)
-    tau_arm = arm_gravity_torque(rotmat(q), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    J, Jdot, tau_arm = rotational_model(y, mpar)
+    jdw = matvec(Jdot, w)
     gyro = cross(w, matvec(J, w))
     cw = mpar[P_DRAG_ROT]
     wdot = solve3(
@@ -233,13 +239,7 @@ def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.n
             cst[S_WC + k] = x1
             cst[S_WC_DOT + k] = x2
     cst[S_INIT] = 1.0
-    th = (y[X_TH], y[X_TH + 1])
-    thd = (y[X_THD], y[X_THD + 1])
-    trig = arm_trig(th)
-    rho = arm_positions(trig, mpar)
-    J = inertia_total(trig, mpar, rho)
-    Jdot = inertia_rate(inertia_partials(trig, mpar, rho, arm_position_partials(trig, mpar)), thd)
-    tau_arm = arm_gravity_torque(rotmat(q), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    J, Jdot, tau_arm = rotational_model(y, mpar)
     tau = backstepping_torque(
         qe, w, wc, wc_dot, J, Jdot, tau_arm, vec3(cpar, C_K2), cpar[C_USE_JDOT] != 0.0, cpar[C_USE_TAU_ARM_FF] != 0.0
     )
