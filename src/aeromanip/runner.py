@@ -48,7 +48,7 @@ def resolve(
 
 def run_scenario(
     scenario: str | Scenario,
-    controller: str,
+    controller: str | None = None,
     config: str | None = None,
     overrides: Sequence[str] = (),
     seed: int | None = None,
@@ -57,12 +57,13 @@ def run_scenario(
 ) -> RunResult:
     """Run ``scenario`` with ``controller`` (``backstepping``, ``pd``, ``backstepping-ff``) on
     ``plant`` (``paper``, ``full``, ``mujoco``) with sensor noise and wind from the config;
-    ``seed`` overrides ``simulation.seed``."""
-    if controller not in CONTROLLER_KINDS:
+    ``controller=None`` takes ``control.controller``; ``seed`` overrides ``simulation.seed``."""
+    if controller is not None and controller not in CONTROLLER_KINDS:
         raise ConfigError(f"controller '{controller}': unknown (known: {', '.join(CONTROLLER_KINDS)})")
     if plant not in PLANT_NAMES:
         raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     sc, cfg = resolve(scenario, config, overrides)
+    controller = cfg.control.controller if controller is None else controller
     pl = plan(sc, cfg)
     seed = cfg.simulation.seed if seed is None else seed
     setup = closed_loop(cfg, controller)

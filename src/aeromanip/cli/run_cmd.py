@@ -30,7 +30,11 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scenario", help="grab, arm-sweep, hover, or a scenario .toml file (see aeromanip list)")
-    p.add_argument("--controller", required=True, help="backstepping or pd")
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="backstepping, pd or backstepping-ff (default: the config's control.controller)",
+    )
     p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts (default simulation.seed)")
     p.add_argument("--out", required=True, type=Path, help="result folder to write (replaced if it is a result)")
@@ -45,6 +49,6 @@ def run(args: argparse.Namespace) -> int:
     write_run(result, args.out)
     m = result.metrics
     status = f"DIVERGED at {m['diverged_at_s']:.3f} s: {m['diverged_reason']}" if m["diverged"] else "ok"
-    sys.stderr.write(f"{result.scenario.name} / {args.controller}: {status} ({time.perf_counter() - t0:.2f} s)\n")
+    sys.stderr.write(f"{result.scenario.name} / {result.controller}: {status} ({time.perf_counter() - t0:.2f} s)\n")
     print(json.dumps(m, indent=2))
     return 1 if m["diverged"] else 0
