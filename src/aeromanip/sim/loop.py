@@ -69,7 +69,12 @@ SV_WIND = 21  # 3, mean wind, world, m/s
 SV_GUST_SIGMA = 24  # m/s
 SV_GUST_TAU = 25  # s
 SV_SEED = 26
-N_SV = 27
+# derived once per run by sim.run.settings_vector (so the per-step code does not recompute them)
+SV_GUST_A = 27  # exp(-dt / tau): one-step decay of the gusts
+SV_GUST_B = 28  # sigma sqrt(1 - a^2): one-step innovation of the gusts, m/s
+SV_REACH_STEP = 29  # first step at or after the reach end
+SV_GRASP_LAST_STEP = 30  # last step at which the gripper may close
+N_SV = 31
 
 # ---- metrics vector ----
 M_STATUS = 0
@@ -246,8 +251,8 @@ def tick_control(
     grasp_now = False
     # events: the gripper, checked on the state at this instant
     if sv[SV_OBJECT_ON] != 0.0:
-        reach_end_step = int(math.ceil(sv[SV_REACH_END] / dt - 1e-9))
-        grasp_last_step = int(math.floor((sv[SV_REACH_END] + sv[SV_GRASP_WINDOW]) / dt + 1e-9))
+        reach_end_step = int(sv[SV_REACH_STEP])
+        grasp_last_step = int(sv[SV_GRASP_LAST_STEP])
         ee = end_effector_world(x, par)
         dx, dy, dz = ee[0] - sv[SV_OBJECT], ee[1] - sv[SV_OBJECT + 1], ee[2] - sv[SV_OBJECT + 2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -300,9 +305,8 @@ def tick_control(
 def tick_after(k: int, x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray) -> int:
     """After the plant advanced from step ``k``: the gusts' next value and the divergence check.
     Returns the status (``STATUS_OK`` or the cause, recorded in ``metrics``)."""
-    dt = sv[SV_DT]
-    a_g = math.exp(-dt / sv[SV_GUST_TAU])
-    b_g = sv[SV_GUST_SIGMA] * math.sqrt(1.0 - a_g * a_g)
+    a_g = sv[SV_GUST_A]
+    b_g = sv[SV_GUST_B]
     seed = int(sv[SV_SEED])
     for i in range(3):
         dist[D_WIND + i] = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i]) + b_g * normal(

@@ -122,6 +122,11 @@ def settings_vector(
         sv[S.SV_GUST_SIGMA] = cfg.wind.gust_sigma
     sv[S.SV_GUST_TAU] = cfg.wind.gust_time_constant
     sv[S.SV_SEED] = s.seed if seed is None else seed
+    a = np.exp(-s.dt / cfg.wind.gust_time_constant)
+    sv[S.SV_GUST_A] = a
+    sv[S.SV_GUST_B] = sv[S.SV_GUST_SIGMA] * np.sqrt(1.0 - a * a)
+    sv[S.SV_REACH_STEP] = np.ceil(sv[S.SV_REACH_END] / s.dt - 1e-9)
+    sv[S.SV_GRASP_LAST_STEP] = np.floor((sv[S.SV_REACH_END] + grasp_window) / s.dt + 1e-9)
     return sv
 
 
