@@ -28,6 +28,16 @@ import numba
 from numba import njit
 
 
+def source_hash() -> str:
+    """Hash of every source file of the package (16 hex digits): which code produced a result."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _source_keyed_cache_dir() -> str:
     """A numba cache folder keyed by the hash of every source file of the package.
 
@@ -35,13 +45,8 @@ def _source_keyed_cache_dir() -> str:
     calls (and has compiled into itself) changes in another file: after an edit to, say, the
     controller, the cached simulation loop would still run the old controller. Keying the whole
     cache on the package's sources makes any edit recompile everything once."""
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for f in sorted(root.rglob("*.py")):
-        h.update(str(f.relative_to(root)).encode())
-        h.update(f.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "aeromanip"
-    return str(base / f"numba-{h.hexdigest()[:16]}")
+    return str(base / f"numba-{source_hash()}")
 
 
 if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's explicit choice wins

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from aeromanip import __version__
-from aeromanip.cli import inspect_cmd, list_cmd, reproduce_cmd, run_cmd
+from aeromanip.cli import campaign_cmd, inspect_cmd, list_cmd, reproduce_cmd, run_cmd
 from aeromanip.config.loader import ConfigError
 
 EXIT_USAGE = 2
@@ -46,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_cmd.register(sub, add_config_arguments)
     inspect_cmd.register(sub, add_config_arguments)
     list_cmd.register(sub, add_config_arguments)
+    campaign_cmd.register(sub, add_config_arguments)
     return parser
 
 
@@ -55,7 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except ConfigError as exc:
-        sys.stderr.write(f"aeromanip {args.command}: error: {exc}\n")
+        cmd = args.command + (f" {args.campaign_command}" if getattr(args, "campaign_command", None) else "")
+        sys.stderr.write(f"aeromanip {cmd}: error: {exc}\n")
         return EXIT_USAGE
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import tomllib
 import types
@@ -129,7 +130,9 @@ def apply_overrides(doc: dict[str, Any], overrides: Sequence[str], schema: type 
 # ---------------------------------------------------------------- building
 
 
+@functools.cache
 def _resolved_types(cls: type) -> dict[str, Any]:
+    # get_type_hints evaluates the string annotations each call: cached, it is most of a build's cost
     return typing.get_type_hints(cls)
 
 

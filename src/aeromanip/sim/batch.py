@@ -1,15 +1,21 @@
-"""Many independent runs in one compiled ``prange`` batch (the engine for Monte Carlo studies).
+"""Many independent runs in one compiled batch (the engine for Monte Carlo studies).
 
 Each run has its own row of every array (state, plant and controller parameters, controller
-state, settings with its seed, disturbance, metrics, scratch), so runs share nothing and give
-the same numbers alone, in a batch or in any chunk: the loop body is
+state, settings with its seed, references, disturbance, log, metrics, scratch), so runs share
+nothing and give the same numbers alone, in a batch or in any chunk: the loop body is
 :func:`aeromanip.sim.loop.simulate`, and the noise comes from counter-based streams keyed by each
-run's seed. Logs are not kept (metrics only).
+run's seed.
+
+Two compiled drivers run the same body: :func:`simulate_batch` spreads the runs over the
+machine's cores with ``prange`` (the local executor); :func:`simulate_batch_serial` runs them one
+after the other without the GIL, for a caller that brings its own threads (a Dask worker), since
+numba's default thread pool must not be entered from several threads at once.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
@@ -24,11 +30,78 @@ from aeromanip.sim.run import closed_loop, settings_vector
 
 
 @njit(parallel=True, cache=True)
-def simulate_batch(plant, X, PAR, MPAR, CPAR, CST, SV, ref_t, ref_wp, arm_t, arm_wp, DIST, log0, METRICS, WORK, KBUF):
+def simulate_batch(
+    plant, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF
+):
     """Run ``len(X)`` closed loops in parallel; row ``i`` of each array belongs to run ``i``."""
     for i in prange(X.shape[0]):
-        S.simulate(plant, X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], ref_t, ref_wp, arm_t, arm_wp, DIST[i], log0,
-                   METRICS[i], WORK[i], KBUF[i])
+        S.simulate(plant, X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
+                   DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
+
+
+@njit(nogil=True, cache=True)
+def simulate_batch_serial(
+    plant, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF
+):
+    """:func:`simulate_batch` on the calling thread, without the GIL."""
+    for i in range(X.shape[0]):
+        S.simulate(plant, X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
+                   DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
+
+
+@dataclass
+class BatchInputs:
+    """Stacked per-run arrays for the batch drivers (leading axis: run)."""
+
+    X: np.ndarray
+    PAR: np.ndarray
+    MPAR: np.ndarray
+    CPAR: np.ndarray
+    CST: np.ndarray
+    SV: np.ndarray
+    REF_T: np.ndarray
+    REF_WP: np.ndarray
+    ARM_T: np.ndarray
+    ARM_WP: np.ndarray
+    DIST: np.ndarray
+
+    @property
+    def n_runs(self) -> int:
+        return self.X.shape[0]
+
+
+def stack(rows: Sequence[dict[str, np.ndarray]]) -> BatchInputs:
+    """Stack per-run dicts (keys: the BatchInputs field names, lower case) into batch arrays;
+    every run must have the same array shapes (same plant, rotor count and waypoint counts)."""
+    names = ("x", "par", "mpar", "cpar", "cst", "sv", "ref_t", "ref_wp", "arm_t", "arm_wp", "dist")
+    out = {}
+    for name in names:
+        shapes = {np.shape(r[name]) for r in rows}
+        if len(shapes) != 1:
+            raise ValueError(f"batch: runs differ in the shape of '{name}' ({sorted(shapes)}); run them apart")
+        out[name.upper()] = np.ascontiguousarray(np.stack([r[name] for r in rows]), dtype=float)
+    return BatchInputs(**out)
+
+
+def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, parallel: bool = True):
+    """Run a batch; returns ``(metrics, log)``: metrics (n_runs, N_METRICS) and the log
+    (n_runs, log_rows, log_width), NaN after a divergence (``log_rows=0``: metrics only; the log
+    then has shape (n_runs, 0, width)). Each run logs every ``SV_LOG_EVERY`` steps."""
+    n_runs = inputs.n_runs
+    nx = inputs.X.shape[1]
+    n = int(inputs.PAR[0, P_N_ROT])
+    metrics = np.zeros((n_runs, S.N_METRICS))
+    log = np.full((n_runs, log_rows, S.log_width(nx, n)), np.nan)
+    work = np.zeros((n_runs, S.work_size(n, nx)))
+    kb = make_rk4_buffer(nx)
+    kbuf = np.zeros((n_runs,) + kb.shape)
+    driver = simulate_batch if parallel else simulate_batch_serial
+    driver(
+        PLANTS[plant], inputs.X.copy(), inputs.PAR.copy(), inputs.MPAR.copy(), inputs.CPAR, inputs.CST.copy(),
+        inputs.SV, inputs.REF_T, inputs.REF_WP, inputs.ARM_T, inputs.ARM_WP, inputs.DIST.copy(), log, metrics, work,
+        kbuf,
+    )
+    return metrics, log
 
 
 def run_batch(
@@ -38,28 +111,22 @@ def run_batch(
     config: str | None = None,
     overrides: Sequence[str] = (),
     plant: str = "paper",
+    parallel: bool = True,
 ) -> np.ndarray:
-    """The loop metrics (``loop.M_*`` columns) of one run per seed, shape (len(seeds), N_METRICS)."""
+    """The loop metrics (``loop.M_*`` columns) of one run per seed, shape (len(seeds), N_METRICS):
+    the scenario as ``aeromanip run`` runs it, only the seed differs."""
     sc, cfg = resolve(scenario, config, overrides)
     pl = plan(sc, cfg)
     setup = closed_loop(cfg, controller)
-    n_runs = len(seeds)
-    nx = setup.x0.size
-    n = int(setup.par[P_N_ROT])
     sv0 = settings_vector(cfg, sc.duration, with_noise=True, with_wind=True, obj=pl.object_position,
                           grasp_tolerance=sc.object.grasp_tolerance, reach_end=pl.reach_end,
                           grasp_window=sc.object.grasp_window)
-    SV = np.repeat(sv0[None, :], n_runs, axis=0)
-    SV[:, S.SV_SEED] = np.asarray(seeds, dtype=float)
-
-    def rows(a):
-        return np.repeat(a[None, ...], n_runs, axis=0)
-
-    metrics = np.zeros((n_runs, S.N_METRICS))
-    kb = make_rk4_buffer(nx)
-    simulate_batch(
-        PLANTS[plant], rows(setup.x0), rows(setup.par), rows(setup.mpar), rows(setup.cpar), rows(setup.cst), SV,
-        pl.ref_t, pl.ref_wp, pl.arm_t, pl.arm_wp, rows(setup.dist), np.zeros((0, S.log_width(nx, n))), metrics,
-        np.zeros((n_runs, S.work_size(n, nx))), rows(kb),
-    )
+    rows = []
+    for seed in seeds:
+        sv = sv0.copy()
+        sv[S.SV_SEED] = seed
+        rows.append({"x": setup.x0, "par": setup.par, "mpar": setup.mpar, "cpar": setup.cpar, "cst": setup.cst,
+                     "sv": sv, "ref_t": pl.ref_t, "ref_wp": pl.ref_wp, "arm_t": pl.arm_t, "arm_wp": pl.arm_wp,
+                     "dist": setup.dist})
+    metrics, _ = run_inputs(stack(rows), plant, parallel=parallel)
     return metrics

@@ -74,7 +74,8 @@ SV_GUST_A = 27  # exp(-dt / tau): one-step decay of the gusts
 SV_GUST_B = 28  # sigma sqrt(1 - a^2): one-step innovation of the gusts, m/s
 SV_REACH_STEP = 29  # first step at or after the reach end
 SV_GRASP_LAST_STEP = 30  # last step at which the gripper may close
-N_SV = 31
+SV_M_LOAD_BELIEF = 31  # kg, the load mass the controller's model takes at the grasp (if it knows of it)
+N_SV = 32
 
 # ---- metrics vector ----
 M_STATUS = 0
@@ -265,7 +266,7 @@ def tick_control(
             metrics[M_GRASP_TIME] = t
             par[P_M_LOAD] = sv[SV_M_LOAD]
             if sv[SV_KNOWS_LOAD] != 0.0:
-                mpar[P_M_LOAD] = sv[SV_M_LOAD]
+                mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
     # controllers at their rates, on the measurement
     if k % n_att == 0 or (mode == MODE_POSITION and k % n_pos == 0):
         measure(x, y, sv, k)

@@ -89,8 +89,11 @@ def settings_vector(
     grasp_tolerance: float = 0.03,
     reach_end: float = np.inf,
     grasp_window: float = 1.0,
+    belief: Config | None = None,
 ) -> np.ndarray:
-    """The loop's run settings (loop.SV_*) from ``cfg`` and the run's choices."""
+    """The loop's run settings (loop.SV_*) from ``cfg`` and the run's choices; ``belief`` is the
+    controller's config where it differs from the plant's (load mass, ``control.knows_load``)."""
+    belief = cfg if belief is None else belief
     s = cfg.simulation
     sv = np.zeros(S.N_SV)
     sv[S.SV_DT] = s.dt
@@ -106,7 +109,8 @@ def settings_vector(
     sv[S.SV_REACH_END] = min(reach_end, 1e12)
     sv[S.SV_GRASP_WINDOW] = grasp_window
     sv[S.SV_M_LOAD] = cfg.load.mass
-    sv[S.SV_KNOWS_LOAD] = cfg.control.knows_load
+    sv[S.SV_M_LOAD_BELIEF] = belief.load.mass
+    sv[S.SV_KNOWS_LOAD] = belief.control.knows_load
     if with_noise:
         n = cfg.sensors
         sv[S.SV_NOISE : S.SV_NOISE + 6] = (

@@ -1,0 +1,143 @@
+"""``aeromanip campaign run | resume | report``: Monte Carlo robustness campaigns."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+EXAMPLE = """examples:
+  aeromanip campaign run examples/campaigns/grab-robustness.toml --out campaigns/grab
+  aeromanip campaign run spec.toml --out c1 --executor dask --scheduler local
+  aeromanip campaign run spec.toml --out c1 --executor dask --scheduler tcp://10.0.0.5:8786
+  aeromanip campaign resume campaigns/grab           # after a crash, a kill or Ctrl-C
+  aeromanip campaign report campaigns/grab
+"""
+
+
+def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="Monte Carlo robustness campaigns (run, resume, report)",
+        description="Run many randomised runs of a scenario per controller (uncertain masses, inertias, load, "
+        "noise, gusts, object position, model mismatch), save them chunk by chunk, and report success rates "
+        "with confidence intervals.",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION")
+    csub.required = True
+
+    r = csub.add_parser("run", help="start a campaign from a spec file", epilog=EXAMPLE,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("spec", type=Path, help="campaign .toml file (see examples/campaigns/)")
+    r.add_argument("--out", required=True, type=Path, help="campaign folder to create (missing or empty)")
+    _executor_arguments(r)
+    r.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    r.set_defaults(run=run)
+
+    s = csub.add_parser("resume", help="continue a campaign that was stopped", epilog=EXAMPLE,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("folder", type=Path, help="campaign folder")
+    _executor_arguments(s)
+    s.add_argument("--allow-code-change", action="store_true",
+                   help="continue even if aeromanip's sources changed since the campaign started")
+    s.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    s.set_defaults(run=resume)
+
+    t = csub.add_parser("report", help="success rates, percentiles and figures of a campaign", epilog=EXAMPLE,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    t.add_argument("folder", type=Path, help="campaign folder")
+    t.add_argument("--no-figures", action="store_true", help="numbers only")
+    t.set_defaults(run=report)
+
+
+def _executor_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--executor", default="local", choices=("local", "dask"),
+                   help="local: this process, all cores (default); dask: a Dask cluster")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="with --executor dask: 'local' (start a LocalCluster, default) or tcp://HOST:PORT")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local: threads (default all cores); dask local: worker processes (default one per core)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from aeromanip.campaign.spec import load_spec
+    from aeromanip.campaign.store import create
+
+    _check_executor(args)
+    spec = load_spec(args.spec)
+    campaign = create(args.out, spec, command=" ".join(["aeromanip"] + sys.argv[1:]))
+    sys.stderr.write(f"campaign {spec.name}: {spec.runs} runs x {len(spec.controllers)} controllers "
+                     f"({', '.join(spec.controllers)}) in {len(spec.chunks())} chunks -> {args.out}\n")
+    return _execute(campaign, args)
+
+
+def resume(args: argparse.Namespace) -> int:
+    from aeromanip.campaign.store import open_campaign
+
+    _check_executor(args)
+    campaign = open_campaign(args.folder, allow_code_change=args.allow_code_change)
+    removed = campaign.remove_partial()
+    done = len(campaign.spec.chunks()) - len(campaign.pending())
+    sys.stderr.write(f"campaign {campaign.spec.name}: {done} of {len(campaign.spec.chunks())} chunks were done"
+                     + (f", {removed} partial file(s) removed" if removed else "") + "\n")
+    return _execute(campaign, args)
+
+
+def _check_executor(args: argparse.Namespace) -> None:
+    from aeromanip.config.loader import ConfigError
+
+    if args.scheduler is not None and args.executor != "dask":
+        raise ConfigError("--scheduler: only with --executor dask")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: must be >= 1")
+
+
+def _execute(campaign, args: argparse.Namespace) -> int:
+    from aeromanip.campaign.executors import execute
+    from aeromanip.campaign.progress import Progress
+
+    spec = campaign.spec
+    total = spec.runs * len(spec.controllers)
+    pending = campaign.pending()
+    done_runs = total - sum(c.n_runs for c in pending)
+    progress = Progress(total, done_runs)
+    progress.show()
+    t0 = time.perf_counter()
+    try:
+        execute(campaign, args.executor, args.scheduler, args.workers,
+                on_done=lambda r: progress.update(r.chunk.n_runs))
+    except KeyboardInterrupt:
+        left = len(campaign.pending())
+        sys.stderr.write(f"\ninterrupted: {len(spec.chunks()) - left} of {len(spec.chunks())} chunks are saved; "
+                         f"continue with: aeromanip campaign resume {campaign.folder}\n")
+        return 130
+    except RuntimeError as exc:
+        sys.stderr.write(f"\naeromanip campaign: error: {exc}; the finished chunks are saved, "
+                         f"continue with: aeromanip campaign resume {campaign.folder}\n")
+        return 1
+    path = campaign.finalize()
+    sys.stderr.write(f"{total - done_runs} runs in {time.perf_counter() - t0:.1f} s; table: {path}\n")
+    if not args.no_report:
+        from aeromanip.campaign.report import write_report
+
+        summary, dest = write_report(campaign)
+        from aeromanip.campaign.report import markdown
+
+        print(markdown(summary), end="")
+        sys.stderr.write(f"report: {dest}\n")
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    from aeromanip.campaign.report import markdown, write_report
+    from aeromanip.campaign.store import open_campaign
+
+    campaign = open_campaign(args.folder, allow_code_change=True)  # reading old results is always fine
+    summary, dest = write_report(campaign, figures=not args.no_figures)
+    print(markdown(summary), end="")
+    sys.stderr.write(f"report: {dest}\n")
+    return 0
