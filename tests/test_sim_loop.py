@@ -478,3 +478,16 @@ def test_mean_wind_drifts_until_the_integrator_catches_it() -> None:
     calm, _ = run_settings("hover", (), duration=30.0)
     ec = calm["x"][:, :3] - calm["ref"][:, :3]
     assert np.abs(ec[:, :2]).max() < 0.1 * np.abs(e[:, :2]).max()
+
+
+def test_normal_pair_first_is_normal_and_the_two_are_independent() -> None:
+    from aeromanip.sim.rng import normal_pair
+
+    n = 50_000
+    pairs = np.array([normal_pair(5, 3, k) for k in range(n)])
+    np.testing.assert_array_equal(pairs[:, 0], _normals(5, 3, n))
+    z = pairs[:, 1]
+    assert abs(z.mean()) < 5 / math.sqrt(n) and abs(z.std() - 1) < 5 / math.sqrt(2 * n)
+    # independent, not merely uncorrelated: their squares are uncorrelated too (r^2 is shared)
+    assert abs(np.corrcoef(pairs[:, 0], z)[0, 1]) < 5 / math.sqrt(n)
+    assert abs(np.corrcoef(pairs[:, 0] ** 2, z**2)[0, 1]) < 5 / math.sqrt(n)

@@ -282,8 +282,9 @@ def test_backstepping_grasps_and_pd_misses(name, sc, seed) -> None:
     """The paper: backstepping ends ~1 cm from the object and grasps; the PD, which does not
     compensate the arm's torque, is tilted and pushed sideways and misses the 3 cm tolerance."""
     reach_end = sc.arm.reach_start + sc.arm.reach_duration
-    bs = run_scenario(sc, "backstepping", seed=seed, with_log=False).metrics
-    pd = run_scenario(sc, "pd", seed=seed, with_log=False).metrics
+    bs_run = run_scenario(sc, "backstepping", seed=seed)
+    pd_run = run_scenario(sc, "pd", seed=seed)
+    bs, pd = bs_run.metrics, pd_run.metrics
     for m in (bs, pd):
         assert not m["diverged"]
     assert bs["ee_error_m"] < 0.01  # paper: about 1 cm; the task: within 2 cm
@@ -292,7 +293,18 @@ def test_backstepping_grasps_and_pd_misses(name, sc, seed) -> None:
     assert pd["ee_error_m"] > 1.5 * sc.object.grasp_tolerance  # paper: about 18 cm
     assert pd["grasped"] is False
     assert pd["ee_error_m"] > 10 * bs["ee_error_m"]
-    assert pd["max_tilt_deg"] > 2 * bs["max_tilt_deg"]
+    # the mechanism: during the reach the arm's torque pulls the PD off its desired attitude
+    assert _reach_attitude_error_deg(pd_run) > 5 * _reach_attitude_error_deg(bs_run)
+
+
+def _reach_attitude_error_deg(run) -> float:
+    """Largest angle between q and q_d from the reach start to 1 s after its end, deg."""
+    tr = run.trajectory
+    arm = run.scenario.arm
+    w = (tr["t"] >= arm.reach_start) & (tr["t"] <= arm.reach_start + arm.reach_duration + 1.0)
+    q = tr["x"][w, L.X_Q : L.X_Q + 4]
+    dot = np.abs(np.sum(q * tr["q_d"][w], axis=1))
+    return float(np.degrees(2 * np.arccos(np.clip(dot, 0.0, 1.0))).max())
 
 
 def test_grab_seed0_numbers() -> None:

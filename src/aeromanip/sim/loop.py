@@ -34,7 +34,7 @@ from aeromanip.model.paper_plant import D_WIND
 from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step
 from aeromanip.sim.references import position_reference
-from aeromanip.sim.rng import normal
+from aeromanip.sim.rng import normal, normal_pair
 
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
 MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controller state
@@ -75,7 +75,8 @@ SV_GUST_B = 28  # sigma sqrt(1 - a^2): one-step innovation of the gusts, m/s
 SV_REACH_STEP = 29  # first step at or after the reach end
 SV_GRASP_LAST_STEP = 30  # last step at which the gripper may close
 SV_M_LOAD_BELIEF = 31  # kg, the load mass the controller's model takes at the grasp (if it knows of it)
-N_SV = 32
+SV_COS_TILT_LIMIT = 32  # cos(SV_TILT_LIMIT), derived: the per-step check compares cosines, not angles
+N_SV = 33
 
 # ---- metrics vector ----
 M_STATUS = 0
@@ -103,9 +104,9 @@ _N_TMP = 2 * 12 + 72  # controller scratch: allocation (2 n_rot <= 24) and the f
 
 
 def work_size(n_rot: int, nx: int) -> int:
-    """Length of the scratch array :func:`simulate` needs (the last slot holds the allocation
-    flags between attitude updates)."""
-    return 16 + n_rot + _N_TMP + nx + 1
+    """Length of the scratch array :func:`simulate` needs (the last two slots hold the allocation
+    flags between attitude updates and the smallest cos(tilt) so far)."""
+    return 16 + n_rot + _N_TMP + nx + 2
 
 
 def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
@@ -145,8 +146,11 @@ def end_effector_world(x: np.ndarray, par: np.ndarray):
 
 @kernel
 def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
-    """Sensor model: ``y`` = ``x`` plus noise drawn for step ``k`` (what the controllers see)."""
-    seed = int(sv[SV_SEED])
+    """Sensor model: ``y`` = ``x`` plus noise drawn for step ``k`` (what the controllers see).
+
+    The 16 channels are drawn in Box-Muller pairs, pair ``j`` from stream ``_ST_NOISE + 2 j``:
+    (p_x, p_y), (p_z, v_x), (v_y, v_z), (w_x, w_y), (w_z, a_x), (a_y, a_z), (theta_1, theta_2),
+    (rate_1, rate_2), a being the small attitude error. Without noise nothing is drawn."""
     for i in range(x.shape[0]):
         y[i] = x[i]
     sp = sv[SV_NOISE]
@@ -155,23 +159,35 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
     sg = sv[SV_NOISE + 3]
     se = sv[SV_NOISE + 4]
     ser = sv[SV_NOISE + 5]
-    for i in range(3):
-        y[X_P + i] += sp * normal(seed, _ST_NOISE + i, k)
-        y[X_V + i] += sv_ * normal(seed, _ST_NOISE + 3 + i, k)
-        y[X_W + i] += sg * normal(seed, _ST_NOISE + 6 + i, k)
+    if sp == 0.0 and sv_ == 0.0 and sa == 0.0 and sg == 0.0 and se == 0.0 and ser == 0.0:
+        return
+    seed = int(sv[SV_SEED])
+    n0, n1 = normal_pair(seed, _ST_NOISE, k)
+    n2, n3 = normal_pair(seed, _ST_NOISE + 2, k)
+    n4, n5 = normal_pair(seed, _ST_NOISE + 4, k)
+    n6, n7 = normal_pair(seed, _ST_NOISE + 6, k)
+    n8, n9 = normal_pair(seed, _ST_NOISE + 8, k)
+    n10, n11 = normal_pair(seed, _ST_NOISE + 10, k)
+    n12, n13 = normal_pair(seed, _ST_NOISE + 12, k)
+    n14, n15 = normal_pair(seed, _ST_NOISE + 14, k)
+    y[X_P] += sp * n0
+    y[X_P + 1] += sp * n1
+    y[X_P + 2] += sp * n2
+    y[X_V] += sv_ * n3
+    y[X_V + 1] += sv_ * n4
+    y[X_V + 2] += sv_ * n5
+    y[X_W] += sg * n6
+    y[X_W + 1] += sg * n7
+    y[X_W + 2] += sg * n8
     if sa > 0.0:
-        d = (
-            0.5 * sa * normal(seed, _ST_NOISE + 9, k),
-            0.5 * sa * normal(seed, _ST_NOISE + 10, k),
-            0.5 * sa * normal(seed, _ST_NOISE + 11, k),
-        )
-        dq = quat_normalized((1.0, d[0], d[1], d[2]))
+        dq = quat_normalized((1.0, 0.5 * sa * n9, 0.5 * sa * n10, 0.5 * sa * n11))
         qn = quat_mul((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), dq)
         for i in range(4):
             y[X_Q + i] = qn[i]
-    for i in range(2):
-        y[X_TH + i] += se * normal(seed, _ST_NOISE + 12 + i, k)
-        y[X_THD + i] += ser * normal(seed, _ST_NOISE + 14 + i, k)
+    y[X_TH] += se * n12
+    y[X_TH + 1] += se * n13
+    y[X_THD] += ser * n14
+    y[X_THD + 1] += ser * n15
 
 
 @kernel
@@ -212,6 +228,7 @@ def start(x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray, 
         dist[D_WIND + i] = sv[SV_WIND + i] + sv[SV_GUST_SIGMA] * normal(seed, _ST_GUST + i, 0)
     for i in range(work.shape[0]):
         work[i] = 0.0
+    work[work.shape[0] - 1] = 2.0  # smallest cos(tilt) so far: above any cosine
 
 
 @block
@@ -287,7 +304,12 @@ def tick_control(
     # metrics and log on the true state
     for i in range(n):
         metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[nx - n + i])
-    metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
+    # the largest tilt is the smallest cos(tilt): the arccosine only when a new extreme comes
+    c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
+    i_minc = work.shape[0] - 1
+    if c_tilt < work[i_minc]:
+        work[i_minc] = c_tilt
+        metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
     if mode == MODE_POSITION:
         e2 = (x[X_P] - ref[0]) ** 2 + (x[X_P + 1] - ref[1]) ** 2 + (x[X_P + 2] - ref[2]) ** 2
         metrics[M_SUM_SQ_POS_ERR] += e2
@@ -310,15 +332,19 @@ def tick_after(k: int, x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics:
     b_g = sv[SV_GUST_B]
     seed = int(sv[SV_SEED])
     for i in range(3):
-        dist[D_WIND + i] = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i]) + b_g * normal(
-            seed, _ST_GUST + i, k + 1
-        )
+        w = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i])
+        if b_g != 0.0:  # without gusts the innovation is exactly 0: skip drawing it
+            w += b_g * normal(seed, _ST_GUST + i, k + 1)
+        dist[D_WIND + i] = w
     status = STATUS_OK
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
             status = STATUS_NONFINITE
-    if status == STATUS_OK and tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > sv[SV_TILT_LIMIT]:
-        status = STATUS_TILT
+    c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
+    # cheap test on the cosine first; the exact test on the angle only near the limit
+    if status == STATUS_OK and c_tilt < sv[SV_COS_TILT_LIMIT] + 1e-9:
+        if tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])) > sv[SV_TILT_LIMIT]:
+            status = STATUS_TILT
     box = sv[SV_BOX]
     if status == STATUS_OK and (abs(x[X_P]) > box or abs(x[X_P + 1]) > box or abs(x[X_P + 2]) > box):
         status = STATUS_BOX

@@ -47,3 +47,15 @@ def normal(seed: int, stream: int, k: int) -> float:
     u1 = uniform(seed, stream, 2 * k)
     u2 = uniform(seed, stream, 2 * k + 1)
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@kernel
+def normal_pair(seed: int, stream: int, k: int):
+    """Two independent standard normal deviates for (seed, stream, counter): both outputs of the
+    Box-Muller transform of the uniforms :func:`normal` uses (the first equals ``normal``), so
+    two noise channels cost one logarithm and one square root."""
+    u1 = uniform(seed, stream, 2 * k)
+    u2 = uniform(seed, stream, 2 * k + 1)
+    r = math.sqrt(-2.0 * math.log(u1))
+    a = 2.0 * math.pi * u2
+    return r * math.cos(a), r * math.sin(a)

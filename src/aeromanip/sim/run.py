@@ -101,6 +101,7 @@ def settings_vector(
     sv[S.SV_LOG_EVERY] = log_every if log_every is not None else max(1, round(1.0 / (s.log_rate * s.dt)))
     sv[S.SV_MODE] = S.MODE_POSITION if mode == "position" else S.MODE_ATTITUDE
     sv[S.SV_TILT_LIMIT] = np.radians(s.tilt_limit_deg) if tilt_limit is None else tilt_limit
+    sv[S.SV_COS_TILT_LIMIT] = np.cos(min(sv[S.SV_TILT_LIMIT], np.pi)) if sv[S.SV_TILT_LIMIT] < np.pi else -2.0
     sv[S.SV_BOX] = s.box if box is None else box
     if obj is not None:
         sv[S.SV_OBJECT : S.SV_OBJECT + 3] = obj
