@@ -29,7 +29,7 @@ def _reference(spec):
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
 def test_cli_run_writes_the_folder_and_the_table_round_trips(tmp_path, fmt, capsys):
-    spec_path = write_spec(tmp_path, MISMATCH, runs=4, chunk_size=3, extra=f'[output]\nformat = "{fmt}"')
+    spec_path = write_spec(tmp_path, MISMATCH, runs=12, chunk_size=6, extra=f'[output]\nformat = "{fmt}"')
     out = tmp_path / "camp"
     assert main(["campaign", "run", str(spec_path), "--out", str(out)]) == 0
     ext = "." + fmt
@@ -181,3 +181,21 @@ def test_progress_line():
     rate = float(line.split()[5])
     assert 20 <= rate <= 25  # 50 fresh runs in a little over 2 s; the 50 resumed runs do not count
     assert line.endswith("left")
+
+
+def test_sensitivity_sees_effects_a_rank_correlation_misses():
+    from aeromanip.campaign.report import sensitivity
+
+    rng = np.random.default_rng(1)
+    n = 2000
+    x = rng.uniform(-1, 1, n)
+    noise = rng.normal(0, 0.1, n)
+    v_shape = np.abs(x) + noise  # error grows with |x - nominal|: rank correlation ~ 0
+    assert abs(spearman(x, v_shape)) < 0.1
+    assert sensitivity(x, v_shape) > 0.7
+    unrelated = rng.normal(size=n)
+    assert sensitivity(x, unrelated) < 0.02  # the bias correction takes the binning's share out
+    # categories
+    cat = np.array(["a", "b"] * (n // 2), dtype=object)
+    y = np.where(cat == "a", 0.0, 1.0) + noise
+    assert sensitivity(cat, y, categorical=True) > 0.7

@@ -67,6 +67,35 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.corrcoef(rx, ry)[0, 1])
 
 
+def sensitivity(x: np.ndarray, y: np.ndarray, categorical: bool = False, bins: int | None = None) -> float:
+    """First-order sensitivity of ``y`` to ``x``: the share of the variance of ``y``'s ranks that
+    the conditional mean given ``x`` explains (the correlation ratio eta^2, a binned estimate of
+    the first-order Sobol index), less its expectation for unrelated ``x`` ((bins - 1)/(n - 1)),
+    floored at 0. Unlike a rank correlation it sees effects that are not monotone (an error that
+    grows with |x - nominal|). ``x`` is cut into equal-count bins, or taken by category."""
+    ok = np.isfinite(y) if categorical else (np.isfinite(x) & np.isfinite(y))
+    x, y = x[ok], y[ok]
+    n = len(y)
+    if n < 10:
+        return math.nan
+    r = rankdata(y)
+    if categorical:
+        _, labels = np.unique(np.asarray(x, dtype=str), return_inverse=True)
+    else:
+        k = bins or max(2, min(20, n // 25))
+        edges = np.quantile(x, np.linspace(0, 1, k + 1)[1:-1])
+        labels = np.searchsorted(edges, x, side="right")
+    groups = np.unique(labels)
+    if len(groups) < 2:
+        return math.nan
+    total = np.sum((r - r.mean()) ** 2)
+    if total == 0:
+        return math.nan
+    between = sum(np.sum(labels == g) * (r[labels == g].mean() - r.mean()) ** 2 for g in groups)
+    eta2 = between / total
+    return max(0.0, float(eta2 - (len(groups) - 1) / (n - 1)))
+
+
 def _pct(values: np.ndarray) -> dict[str, float | None]:
     v = values[np.isfinite(values)]
     out: dict[str, float | None] = {f"p{p}": (float(np.percentile(v, p)) if v.size else None) for p in PERCENTILES}
@@ -103,12 +132,16 @@ def summarize(campaign: Campaign, table: dict[str, np.ndarray] | None = None) ->
         n = int(valid.sum())
         k = int(t["success"][sel][valid].sum())
         lo, hi = wilson_interval(k, n)
-        infl = {}
+        infl = []
+        y = t[err][sel][valid]
         for col in draw_cols:
-            x = _numeric(t[col][sel][valid])
-            if x is not None:
-                infl[col] = spearman(x, t[err][sel][valid])
-        ranked = sorted((kv for kv in infl.items() if math.isfinite(kv[1])), key=lambda kv: -abs(kv[1]))
+            raw = t[col][sel][valid]
+            x = _numeric(raw)
+            sens = sensitivity(raw if x is None else x, y, categorical=x is None)
+            rho = spearman(x, y) if x is not None else math.nan
+            if math.isfinite(sens):
+                infl.append({"field": col, "sensitivity": sens, "spearman": None if math.isnan(rho) else rho})
+        ranked = sorted(infl, key=lambda d: -d["sensitivity"])
         per[c] = {
             "runs": int(sel.sum()),
             "valid_runs": n,
@@ -122,7 +155,7 @@ def summarize(campaign: Campaign, table: dict[str, np.ndarray] | None = None) ->
                             for key, val in _pct(t["ee_error_m"][sel][valid]).items()},
             "max_tilt_deg": _pct(t["max_tilt_deg"][sel][valid]),
             "saturated_fraction": _pct(t["saturated_fraction"][sel][valid]),
-            "influence": [{"field": f, "spearman": r} for f, r in ranked],
+            "influence": ranked,
         }
     paired = []
     ref = spec.controllers[0]
@@ -195,9 +228,12 @@ def markdown(summary: dict) -> str:
                          f"(exact McNemar p = {p['mcnemar_p']:.3g})")
     any_infl = any(d["influence"] for d in s["controllers"].values())
     if any_infl:
-        lines += ["", f"Most influential fields on {s['error_metric']} (Spearman rank correlation):", ""]
+        lines += ["", f"Most influential fields on {s['error_metric']} (first-order sensitivity: share of its "
+                  "rank variance explained; Spearman rank correlation for the direction):", ""]
         for c, d in s["controllers"].items():
-            top = ", ".join(f"{i['field']} {i['spearman']:+.2f}" for i in d["influence"][:3])
+            top = ", ".join(f"{i['field']} {i['sensitivity']:.2f}"
+                            + (f" (rho {i['spearman']:+.2f})" if i["spearman"] is not None else "")
+                            for i in d["influence"][:3])
             lines.append(f"- {c}: {top or '-'}")
     invalid = sum(d["invalid_runs"] for d in s["controllers"].values())
     if invalid:
@@ -261,7 +297,7 @@ def _figures(campaign: Campaign, t: dict[str, np.ndarray], summary: dict, folder
     score: dict[str, float] = {}
     for d in summary["controllers"].values():
         for i in d["influence"]:
-            score[i["field"]] = max(score.get(i["field"], 0.0), abs(i["spearman"]))
+            score[i["field"]] = max(score.get(i["field"], 0.0), i["sensitivity"])
     top = sorted(score, key=lambda k: -score[k])[:3]
     if top:
         fig, axes = plt.subplots(1, len(top), figsize=(4.2 * len(top), 3.8), squeeze=False)
@@ -269,6 +305,9 @@ def _figures(campaign: Campaign, t: dict[str, np.ndarray], summary: dict, folder
             for c in spec.controllers:
                 sel = (t["controller"] == c) & valid
                 x = _numeric(t[col][sel])
+                if x is None:  # categories: one column per value
+                    cats, x = np.unique(np.asarray(t[col][sel], dtype=str), return_inverse=True)
+                    ax.set_xticks(range(len(cats)), cats)
                 ax.scatter(x, 100 * t[err][sel], s=6, alpha=0.5, color=colours[c], label=c)
             ax.set_xlabel(col)
             ax.set_yscale("log")
