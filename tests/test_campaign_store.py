@@ -102,10 +102,14 @@ def test_dask_local_cluster_gives_the_local_rows(tmp_path):
     from aeromanip.campaign.executors import execute
 
     spec = load_spec(write_spec(tmp_path, MISMATCH, runs=5, chunk_size=2))
+    # the workers' driver, compiled here first so that the worker processes load it from the cache
+    serial = [run_chunk(spec, c, parallel=False).columns for c in spec.chunks()]
     camp = create(tmp_path / "dask", spec)
     execute(camp, "dask", "local", workers=2)
     assert camp.complete
-    assert_columns_equal(camp.read_runs(), _reference(spec))
+    table = camp.read_runs()
+    assert_columns_equal(table, {k: np.concatenate([c[k] for c in serial]) for k in serial[0]})
+    assert_columns_equal(table, _reference(spec))
 
 
 def test_resume_refuses_other_code_unless_allowed(tmp_path, capsys):

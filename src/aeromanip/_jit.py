@@ -52,6 +52,6 @@ def _source_keyed_cache_dir() -> str:
 if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's explicit choice wins
     numba.config.CACHE_DIR = _source_keyed_cache_dir()
 
-kernel = njit(cache=True, inline="always", _nrt=False)
-block = njit(cache=True, _nrt=False)
-entry = njit(cache=True, _nrt=False)
+kernel = njit(cache=True, inline="always", _nrt=False, error_model="numpy")
+block = njit(cache=True, _nrt=False, error_model="numpy")
+entry = njit(cache=True, _nrt=False, error_model="numpy")

@@ -115,6 +115,10 @@ def _execute(campaign, args: argparse.Namespace) -> int:
         sys.stderr.write(f"\ninterrupted: {len(spec.chunks()) - left} of {len(spec.chunks())} chunks are saved; "
                          f"continue with: aeromanip campaign resume {campaign.folder}\n")
         return 130
+    except OSError as exc:  # a full disk, a folder removed under us
+        sys.stderr.write(f"\naeromanip campaign: error: cannot write in {campaign.folder}: {exc.strerror or exc}; "
+                         f"the finished chunks are saved, continue with: aeromanip campaign resume {campaign.folder}\n")
+        return 1
     except RuntimeError as exc:
         sys.stderr.write(f"\naeromanip campaign: error: {exc}; the finished chunks are saved, "
                          f"continue with: aeromanip campaign resume {campaign.folder}\n")
