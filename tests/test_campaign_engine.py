@@ -140,3 +140,36 @@ def test_trajectories_are_the_single_runs_log(tmp_path, fmt):
     np.testing.assert_array_equal(log[1], single.trajectory.log)
     back = camp.read_runs()
     assert_columns_equal(back, res.columns)
+
+
+def test_full_plant_campaign_run_is_the_full_plant_single_run(tmp_path):
+    spec = load_spec(write_spec(tmp_path, "", runs=1, chunk_size=1, controllers=("backstepping",),
+                                extra='plant = "full"'))
+    row = run_chunk(spec, spec.chunks()[0]).columns
+    (tmp_path / "sc.toml").write_text(SHORT_GRAB)
+    single = run_scenario(str(tmp_path / "sc.toml"), "backstepping", seed=int(row["seed"][0]), with_log=False,
+                          plant="full").metrics
+    assert row["ee_error_m"][0] == single["ee_error_m"]
+    assert row["max_tilt_deg"][0] == single["max_tilt_deg"]
+    paper = run_scenario(str(tmp_path / "sc.toml"), "backstepping", seed=int(row["seed"][0]), with_log=False).metrics
+    assert row["ee_error_m"][0] != paper["ee_error_m"]  # it did run the other plant
+
+
+def test_scenario_without_object_ranks_by_position_error(tmp_path):
+    from aeromanip.campaign.report import summarize
+    from aeromanip.campaign.store import create
+
+    p = tmp_path / "spec.toml"
+    p.write_text('name = "h"\nscenario = "hover"\ncontrollers = ["pd"]\nruns = 30\nseed = 0\nchunk_size = 30\n'
+                 '[success]\nmax_position_error = 0.5\n'
+                 '[[vary]]\nfield = "body.mass"\ndist = "uniform"\nlow = -0.3\nhigh = 0.3\nmode = "relative"\n')
+    spec = load_spec(p)
+    camp = create(tmp_path / "c", spec)
+    camp.write_chunk(run_chunk(spec, spec.chunks()[0]))
+    s = summarize(camp)
+    assert s["error_metric"] == "max_position_error_m"
+    pd = s["controllers"]["pd"]
+    assert pd["successes"] == 30 and pd["ee_error_cm"]["n"] == 0
+    # the mass the controller does not know is what moves the position error (V-shaped: too heavy
+    # and too light both sag or overshoot in the climb)
+    assert pd["influence"][0]["field"] == "plant:body.mass" and pd["influence"][0]["sensitivity"] > 0.5

@@ -61,6 +61,8 @@ def test_bad_vary_is_one_line_naming_the_field(tmp_path, body, message):
         ('set = ["body.mass=-1"]', "body.mass = -1.0: must be > 0 kg"),
         ('config = "nowhere.toml"', "config file"),
         ('[output]\nformat = "xlsx"', "campaign.output.format = 'xlsx': must be one of auto, parquet, csv"),
+        ("[output]\ntrajectory_rate = 300.0", "trajectory_rate = 300: must divide the physics rate 1000 Hz"),
+        ("[output]\ntrajectory_rate = 2000.0", "trajectory_rate = 2000: exceeds the physics rate 1000 Hz"),
     ],
 )
 def test_bad_campaign_fields(tmp_path, extra, message):
@@ -82,6 +84,11 @@ def test_bad_top_level_values(tmp_path):
     p.write_text(p.read_text() + "\n[[vary]\n")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_spec(p)
+
+
+def test_trajectories_that_would_not_fit_in_memory_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match=r"a chunk of 2000 runs would hold .* GiB of trajectories"):
+        load_spec(write_spec(tmp_path, "", chunk_size=2000, extra="[output]\ntrajectory_rate = 1000.0"))
 
 
 def test_grasp_success_needs_an_object(tmp_path):

@@ -82,7 +82,7 @@ def sensitivity(x: np.ndarray, y: np.ndarray, categorical: bool = False, bins: i
     if categorical:
         _, labels = np.unique(np.asarray(x, dtype=str), return_inverse=True)
     else:
-        k = bins or max(2, min(20, n // 25))
+        k = bins or max(3, min(20, round(math.sqrt(n))))  # 3 bins at least: a V-shape needs a middle
         edges = np.quantile(x, np.linspace(0, 1, k + 1)[1:-1])
         labels = np.searchsorted(edges, x, side="right")
     groups = np.unique(labels)

@@ -417,6 +417,7 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
     if success.grasp and not sc.object.enabled:
         raise ConfigError(f"success.grasp = true: scenario '{sc.name}' has no object to grasp")
     out = cf.output or Output()
+    _check_trajectories(out.trajectory_rate or 0.0, cfg, sc.duration, cf.chunk_size or 100)
     return CampaignSpec(
         name=cf.name,
         description=cf.description or "",
@@ -433,6 +434,31 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
         varies=varies,
         source=text,
     )
+
+
+MAX_TRAJECTORY_BYTES = 1 << 30  # per chunk, in memory before it is written
+
+
+def _check_trajectories(rate: float, cfg: Config, duration: float, chunk_size: int) -> None:
+    """A kept trajectory rate must divide the physics rate and a chunk's logs must fit in memory."""
+    if rate == 0.0:
+        return
+    from aeromanip.model.layout import state_size
+    from aeromanip.sim.loop import log_width
+
+    dt = cfg.simulation.dt
+    steps = 1.0 / (rate * dt)
+    if steps < 1.0 - 1e-9:
+        raise ConfigError(f"campaign.output.trajectory_rate = {rate:g}: exceeds the physics rate {1.0 / dt:g} Hz")
+    if abs(steps - round(steps)) > 1e-6 * steps:
+        raise ConfigError(f"campaign.output.trajectory_rate = {rate:g}: must divide the physics rate "
+                          f"{1.0 / dt:g} Hz into a whole number of steps")
+    n = len(cfg.rotors.angles_deg)
+    rows = int(round(duration / dt)) // round(steps) + 1
+    size = chunk_size * rows * log_width(state_size(n), n) * 8
+    if size > MAX_TRAJECTORY_BYTES:
+        raise ConfigError(f"campaign.output.trajectory_rate = {rate:g}: a chunk of {chunk_size} runs would hold "
+                          f"{size / 2**30:.1f} GiB of trajectories (limit 1 GiB); lower the rate or chunk_size")
 
 
 def resolve_format(fmt: str) -> str:
