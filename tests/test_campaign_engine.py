@@ -173,3 +173,43 @@ def test_scenario_without_object_ranks_by_position_error(tmp_path):
     # the mass the controller does not know is what moves the position error (V-shaped: too heavy
     # and too light both sag or overshoot in the climb)
     assert pd["influence"][0]["field"] == "plant:body.mass" and pd["influence"][0]["sensitivity"] > 0.5
+
+
+def test_derived_defaults_follow_the_drawn_mass_and_length(tmp_path):
+    """A link's default inertia (m l^2 / 12) and CoM (l / 2) are resolved per run, from the drawn
+    mass and length, as --set would."""
+    from aeromanip.config.loader import load_config
+    from aeromanip.model.params import build_params
+
+    spec = load_spec(write_spec(tmp_path, '[[vary]]\nfield = "arm.link1.mass"\ndist = "choice"\nvalues = [0.7]\n'
+                                          '[[vary]]\nfield = "arm.link2.length"\ndist = "choice"\nvalues = [0.4]\n',
+                                runs=1))
+    row = _Builder(spec, "pd").setup({"plant:arm.link1.mass": 0.7, "plant:arm.link2.length": 0.4}, seed=1)
+    expected = build_params(load_config(overrides=["initial.position=[0.0, 0.0, 1.0]", "arm.link1.mass=0.7",
+                                                   "arm.link2.length=0.4"]))
+    np.testing.assert_array_equal(row["par"], expected)
+    nominal = build_params(load_config(overrides=["initial.position=[0.0, 0.0, 1.0]"]))
+    np.testing.assert_array_equal(row["mpar"], nominal)  # the controller keeps the nominal arm
+
+
+def test_object_moved_where_the_controller_does_not_look(tmp_path):
+    """5 cm sideways: known to both, the reach adapts and grasps; for the plant only (a perception
+    error), the end effector arrives where the object should have been, 5 cm off."""
+    vary = '[[vary]]\nfield = "scenario.object.position[1]"\ndist = "choice"\nvalues = [0.05]\nmode = "offset"\n'
+    known = _one(tmp_path, vary)
+    unseen = _one(tmp_path, vary + 'target = "plant"\n')
+    assert known["grasped"] and known["ee_error_m"] < 0.01
+    assert not unseen["grasped"] and abs(unseen["ee_error_m"] - 0.05) < 0.01
+
+
+def test_runs_with_different_waypoint_counts_share_a_chunk(tmp_path):
+    """A reach starting at the last arm waypoint adds no hold waypoint: those runs run in their own
+    batch within the chunk, and each equals its single run."""
+    spec = load_spec(write_spec(tmp_path, '[[vary]]\nfield = "scenario.arm.reach_start"\ndist = "choice"\n'
+                                          'values = [0.0, 0.5]\n', runs=8, chunk_size=8, controllers=("pd",)))
+    cols = run_chunk(spec, spec.chunks()[0]).columns
+    assert set(cols["both:scenario.arm.reach_start"].tolist()) == {0.0, 0.5}
+    assert np.all(cols["status"] == "ok")
+    for i in (0, 1):
+        one = run_chunk(spec, Chunk("pd", -1, i, i + 1)).columns
+        assert one["ee_error_m"][0] == cols["ee_error_m"][i]

@@ -38,6 +38,13 @@ BAD = [
     ('[[vary]]\nfield = "body.inertia"\n' + U + 'mode = "relative"\n[[vary]]\nfield = "body.inertia[0][0]"\n' + U,
      "overlaps"),
     ('[[vary]]\nfield = "mass"\n' + U, "unknown section 'mass'"),
+    ('[[vary]]\nfield = "body.mass"\n' + U + '[[vary]]\nfield = "body.mass"\n' + U + 'target = "both"\n',
+     "varied twice for the plant"),
+    ('[[vary]]\nfield = "wind.gust_sigma"\n' + U + 'mode = "relative"\n', "on a nominal value of 0 never changes"),
+    ('[[vary]]\nfield = "control.controller"\ndist = "choice"\nvalues = ["pd"]\n', "the campaign's 'controllers'"),
+    ('[[vary]]\nfield = "scenario.arm.reach_duration"\n' + U + 'target = "plant"\n', "is the task, known to both"),
+    ('[[vary]]\nfield = "load.mass"\ndist = "choice"\nvalues = [1.0, 2.0]\nweights = [1e308, 1e308]\n',
+     "weights = [1e+308, 1e+308]"),
     ('[[vary]]\nfield = "body.mass[0]"\n' + U, "cannot index a single value"),
 ]
 
@@ -89,6 +96,20 @@ def test_bad_top_level_values(tmp_path):
 def test_trajectories_that_would_not_fit_in_memory_are_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"a chunk of 2000 runs would hold .* GiB of trajectories"):
         load_spec(write_spec(tmp_path, "", chunk_size=2000, extra="[output]\ntrajectory_rate = 1000.0"))
+
+
+def test_sides_that_never_meet_do_not_overlap(tmp_path):
+    spec = load_spec(write_spec(tmp_path, '[[vary]]\nfield = "body.inertia"\n' + U + 'mode = "relative"\n'
+                                          '[[vary]]\nfield = "body.inertia[0][0]"\n' + U + 'target = "controller"\n'))
+    assert [v.sides for v in spec.varies] == [("plant",), ("controller",)]
+
+
+def test_end_effector_success_needs_a_reach(tmp_path):
+    p = tmp_path / "spec.toml"
+    p.write_text('name = "h"\nscenario = "hover"\ncontrollers = ["pd"]\nruns = 2\nseed = 0\n'
+                 "[success]\nmax_ee_error = 0.02\n")
+    with pytest.raises(ConfigError, match="success.max_ee_error = 0.02: scenario 'hover' has no reach"):
+        load_spec(p)
 
 
 def test_grasp_success_needs_an_object(tmp_path):

@@ -203,3 +203,13 @@ def test_sensitivity_sees_effects_a_rank_correlation_misses():
     cat = np.array(["a", "b"] * (n // 2), dtype=object)
     y = np.where(cat == "a", 0.0, 1.0) + noise
     assert sensitivity(cat, y, categorical=True) > 0.7
+
+
+def test_mcnemar_for_large_campaigns():
+    # beyond float range in 2**n: computed in integers, then the normal approximation past 20,000
+    assert 0.0 <= mcnemar_exact(1000, 30) < 1e-200
+    assert mcnemar_exact(1100, 0) == 0.0
+    assert mcnemar_exact(515, 515) == 1.0
+    exact = mcnemar_exact(10_100, 9_900)  # n = 20,000: exact
+    approx = mcnemar_exact(10_100, 9_901)  # n = 20,001: approximation, one pair closer to even
+    assert 0.15 < exact < 0.17 and abs(approx - exact) < 0.01

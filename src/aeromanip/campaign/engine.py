@@ -5,10 +5,11 @@ compiled batch, and return the chunk's rows of the per-run table.
 process (the local executor, a Dask worker) and in any order. Each run's plant config is the base
 config with the draws aimed at the plant (``plant``, ``both`` and world fields); the controller's
 config is the base with the draws aimed at it (``controller``, ``both``, ``control.*``). The
-controller builds its model (``mpar``), gains, the reach pose (inverse kinematics) and the load
-it expects from its own config; the plant, the sensors, the wind and the grasp check use the
-truth. A run whose draws make a config or scenario invalid (a negative mass, a load the rotors
-cannot lift, an object out of reach) is not run: it gets status ``invalid`` and the reason.
+controller builds its model (``mpar``), gains, the load it expects and its plan (references,
+reach pose by inverse kinematics) from its own config and its view of the scenario; the plant,
+the sensors, the wind and the grasp check use the truth. A run whose draws make a config or
+scenario invalid (a negative mass, a load the rotors cannot lift, an object out of reach) is not
+run: it gets status ``invalid`` and the reason.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 
 from aeromanip.analysis.metrics import metrics_dict
 from aeromanip.campaign.sampling import all_draws, apply_to_document, run_seeds
-from aeromanip.campaign.spec import PHYSICAL_SECTIONS, CampaignSpec, Chunk, Vary, scenario_from_document
+from aeromanip.campaign.spec import CampaignSpec, Chunk, Vary, scenario_from_document
 from aeromanip.config.loader import ConfigError, config_from_document
 from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
@@ -75,11 +76,11 @@ class ChunkResult:
 
 
 def _aimed_at_plant(v: Vary) -> bool:
-    return v.target in ("plant", "both") and not v.is_scenario
+    return "plant" in v.sides and not v.is_scenario
 
 
 def _aimed_at_controller(v: Vary) -> bool:
-    return v.path[0] == "control" or (v.path[0] in PHYSICAL_SECTIONS and v.target in ("controller", "both"))
+    return "controller" in v.sides and not v.is_scenario
 
 
 class _Builder:
@@ -91,7 +92,9 @@ class _Builder:
         self.controller = controller
         self.plant_v = [v for v in spec.varies if _aimed_at_plant(v)]
         self.ctrl_v = [v for v in spec.varies if _aimed_at_controller(v)]
-        self.scen_v = [v for v in spec.varies if v.is_scenario]
+        # the scenario as it is (object, grasp check) and as the controller plans it (references, reach)
+        self.world_v = [v for v in spec.varies if v.is_scenario and "plant" in v.sides]
+        self.belief_v = [v for v in spec.varies if v.is_scenario and "controller" in v.sides]
         self.cache: dict[Any, Any] = {}
 
     def _memo(self, key: Any, make):
@@ -120,33 +123,35 @@ class _Builder:
 
         return self._memo(key, make)
 
+    def _scenario(self, varies: list[Vary], row: dict[str, Any], who: str):
+        key = (who,) + tuple(_hashable(row[v.column]) for v in varies)
+
+        def make():
+            doc = copy.deepcopy(_scenario_doc(self.spec))
+            for v in varies:
+                apply_to_document(doc, v, row[v.column], scenario=True)
+            return scenario_from_document(doc)
+
+        return key, self._memo(key, make)
+
     def setup(self, row: dict[str, Any], seed: int) -> dict[str, np.ndarray]:
         """The batch row of one run, or ConfigError if its draws are invalid."""
         pkey, pcfg, par = self._config(self.plant_v, row, "plant")
         ckey, ccfg, mpar = self._config(self.ctrl_v, row, "controller")
-        skey = ("scenario",) + tuple(_hashable(row[v.column]) for v in self.scen_v)
-
-        def make_scenario():
-            doc = copy.deepcopy(_scenario_doc(self.spec))
-            for v in self.scen_v:
-                apply_to_document(doc, v, row[v.column], scenario=True)
-            try:
-                return scenario_from_document(doc)
-            except ConfigError as exc:
-                raise ConfigError(f"{exc}") from None
-
-        sc = self._memo(skey, make_scenario)
-        pl = self._memo(("plan", skey, ckey), lambda: plan(sc, ccfg))
+        wkey, world = self._scenario(self.world_v, row, "world")
+        bkey, belief = self._scenario(self.belief_v, row, "belief")
+        pl = self._memo(("plan", bkey, ckey), lambda: plan(belief, ccfg))
         cpar = self._memo(("cpar", ckey), lambda: build_cpar(ccfg, self.controller))
         x0 = self._memo(("x0", pkey), lambda: initial_state(pcfg, par))
         rate = self.spec.trajectory_rate
         log_every = max(1, round(1.0 / (rate * pcfg.simulation.dt))) if rate > 0 else None
+        obj = np.array(world.object.position, dtype=float) if world.object.enabled else None
         sv = self._memo(
-            ("sv", pkey, ckey, skey),
+            ("sv", pkey, ckey, wkey, bkey),
             lambda: settings_vector(
-                pcfg, sc.duration, log_every=log_every, with_noise=True, with_wind=True,
-                obj=pl.object_position, grasp_tolerance=sc.object.grasp_tolerance, reach_end=pl.reach_end,
-                grasp_window=sc.object.grasp_window, belief=ccfg,
+                pcfg, world.duration, log_every=log_every, with_noise=True, with_wind=True,
+                obj=obj, grasp_tolerance=world.object.grasp_tolerance, reach_end=pl.reach_end,
+                grasp_window=world.object.grasp_window, belief=ccfg,
             ),
         ).copy()
         sv[S.SV_SEED] = seed
@@ -194,19 +199,27 @@ def run_chunk(spec: CampaignSpec, chunk: Chunk, parallel: bool = True) -> ChunkR
     layout: dict[str, slice] = {}
     dt_log = 0.0
     if rows:
-        inputs = stack(rows)
+        where = np.flatnonzero(valid)
+        all_sv = np.array([r["sv"] for r in rows])
         log_rows = 0
         if spec.trajectory_rate > 0:
-            n_steps = inputs.SV[:, S.SV_N_STEPS].astype(int)
-            log_rows = int(np.max(n_steps // inputs.SV[:, S.SV_LOG_EVERY].astype(int))) + 1
-            dt_log = float(inputs.SV[0, S.SV_DT] * inputs.SV[0, S.SV_LOG_EVERY])
-        metrics, log = run_inputs(inputs, spec.plant, log_rows=log_rows, parallel=parallel)
-        n_metrics[valid] = metrics
-        if log_rows:
-            nx = inputs.X.shape[1]
-            layout = S.log_layout(nx, int(inputs.PAR[0, P_N_ROT]))
-            traj = np.full((chunk.n_runs, log_rows, log.shape[2]), np.nan)
-            traj[valid] = log
+            n_steps = all_sv[:, S.SV_N_STEPS].astype(int)
+            log_rows = int(np.max(n_steps // all_sv[:, S.SV_LOG_EVERY].astype(int))) + 1
+            dt_log = float(all_sv[0, S.SV_DT] * all_sv[0, S.SV_LOG_EVERY])
+        # runs whose waypoint lists differ in length (a drawn reach start that adds a hold
+        # waypoint, say) cannot share batch arrays: one batch per shape
+        groups: dict[tuple, list[int]] = {}
+        for j, r in enumerate(rows):
+            groups.setdefault(tuple(np.shape(r[k]) for k in ("ref_t", "ref_wp", "arm_t", "arm_wp")), []).append(j)
+        for members in groups.values():
+            inputs = stack([rows[j] for j in members])
+            metrics, log = run_inputs(inputs, spec.plant, log_rows=log_rows, parallel=parallel)
+            n_metrics[where[members]] = metrics
+            if log_rows:
+                if traj is None:
+                    layout = S.log_layout(inputs.X.shape[1], int(inputs.PAR[0, P_N_ROT]))
+                    traj = np.full((chunk.n_runs, log_rows, log.shape[2]), np.nan)
+                traj[where[members]] = log
     dt = dts[0] if dts else spec.base["simulation"]["dt"]
     columns: dict[str, np.ndarray] = {
         "run": runs.astype(np.int64),

@@ -60,9 +60,9 @@ def run_dask(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkRe
     """Submit every chunk to a Dask cluster and save each as it comes back. ``scheduler``:
     ``local`` starts a LocalCluster of ``workers`` single-threaded processes (default: one per
     core); otherwise the address of a running scheduler, whose workers must have aeromanip."""
+    client, cluster = _connect(scheduler, workers)  # first: it explains a missing distributed in one line
     from distributed import as_completed
 
-    client, cluster = _connect(scheduler, workers)
     try:
         spec_future = client.scatter(campaign.spec, broadcast=True)
         futures = [client.submit(_dask_chunk, spec_future, c, key=f"aeromanip-{c.name}-{id(campaign)}", pure=False)

@@ -32,13 +32,18 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def mcnemar_exact(b: int, c: int) -> float:
-    """Two-sided exact McNemar p-value for ``b`` and ``c`` discordant pairs (binomial, p = 1/2)."""
+    """Two-sided exact McNemar p-value for ``b`` and ``c`` discordant pairs (binomial, p = 1/2),
+    in exact integer arithmetic up to 20,000 pairs, beyond that the normal approximation with
+    continuity correction (its error there is far below any p-value anyone reads)."""
     n = b + c
     if n == 0:
         return 1.0
     k = min(b, c)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
-    return min(1.0, 2.0 * tail)
+    if n > 20_000:
+        z = (abs(b - c) - 1.0) / math.sqrt(n)
+        return min(1.0, math.erfc(max(z, 0.0) / math.sqrt(2.0)))
+    tail = sum(math.comb(n, i) for i in range(k + 1))
+    return min(1.0, 2 * tail / (1 << n))  # integer / integer: exact to the last bit, no overflow
 
 
 def rankdata(x: np.ndarray) -> np.ndarray:
@@ -58,7 +63,7 @@ def rankdata(x: np.ndarray) -> np.ndarray:
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
     """Spearman rank correlation over the finite pairs (nan if fewer than 3 or a constant)."""
-    ok = np.isfinite(x) & np.isfinite(y)
+    ok = np.isfinite(x) & ~np.isnan(y)  # y may hold +inf: a diverged run, the worst rank
     if ok.sum() < 3:
         return math.nan
     rx, ry = rankdata(x[ok]), rankdata(y[ok])
@@ -73,7 +78,7 @@ def sensitivity(x: np.ndarray, y: np.ndarray, categorical: bool = False, bins: i
     the first-order Sobol index), less its expectation for unrelated ``x`` ((bins - 1)/(n - 1)),
     floored at 0. Unlike a rank correlation it sees effects that are not monotone (an error that
     grows with |x - nominal|). ``x`` is cut into equal-count bins, or taken by category."""
-    ok = np.isfinite(y) if categorical else (np.isfinite(x) & np.isfinite(y))
+    ok = ~np.isnan(y) if categorical else (np.isfinite(x) & ~np.isnan(y))
     x, y = x[ok], y[ok]
     n = len(y)
     if n < 10:
@@ -133,7 +138,8 @@ def summarize(campaign: Campaign, table: dict[str, np.ndarray] | None = None) ->
         k = int(t["success"][sel][valid].sum())
         lo, hi = wilson_interval(k, n)
         infl = []
-        y = t[err][sel][valid]
+        # a run that diverged counts as the worst error (+inf), so what makes runs diverge ranks too
+        y = np.where(status[valid] == STATUS_DIVERGED, np.inf, t[err][sel][valid])
         for col in draw_cols:
             raw = t[col][sel][valid]
             x = _numeric(raw)
@@ -274,7 +280,8 @@ def _figures(campaign: Campaign, t: dict[str, np.ndarray], summary: dict, folder
     ax.set_ylabel("fraction of runs")
     ax.set_title(f"{spec.name}: CDF of the error")
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
     save(fig, "cdf_error.png")
 
     for col, xlabel, fname in (("max_tilt_deg", "max tilt over the run [deg]", "hist_max_tilt.png"),
@@ -290,7 +297,8 @@ def _figures(campaign: Campaign, t: dict[str, np.ndarray], summary: dict, folder
         ax.set_xlabel(xlabel)
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
         save(fig, fname)
 
     # error against the fields that matter most (ranked over all controllers)
@@ -305,8 +313,9 @@ def _figures(campaign: Campaign, t: dict[str, np.ndarray], summary: dict, folder
             for c in spec.controllers:
                 sel = (t["controller"] == c) & valid
                 x = _numeric(t[col][sel])
-                if x is None:  # categories: one column per value
-                    cats, x = np.unique(np.asarray(t[col][sel], dtype=str), return_inverse=True)
+                if x is None:  # categories: one column per value, the same for every controller
+                    cats = np.unique(np.asarray(t[col][valid], dtype=str))
+                    x = np.searchsorted(cats, np.asarray(t[col][sel], dtype=str)).astype(float)
                     ax.set_xticks(range(len(cats)), cats)
                 ax.scatter(x, 100 * t[err][sel], s=6, alpha=0.5, color=colours[c], label=c)
             ax.set_xlabel(col)

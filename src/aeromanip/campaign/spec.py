@@ -28,9 +28,12 @@ uncertain fields and its own noise seed. The file (see ``examples/campaigns/grab
     target = "plant"                  # plant: the truth (the controller keeps the nominal value);
                                       # controller: its belief only; both: the same draw for both
 
-Fields of ``control.*`` are the controller's own (target ``controller``); ``sensors``, ``wind``,
-``initial`` and ``scenario.*`` describe the world (target ``plant``); ``simulation.*`` is the
-same for every run (set it with ``set``). Everything is checked on load with one-line errors
+Fields of ``control.*`` are the controller's own (target ``controller``); ``sensors``, ``wind``
+and ``initial`` describe the world (target ``plant``). ``scenario.object.*`` may aim at either
+side: ``both`` (the default) moves the object and the controller knows where; ``plant`` moves it
+where the controller does not look (a perception error); the rest of ``scenario.*`` (references,
+arm motion, timing) is the task itself (target ``both``). ``simulation.*`` is the same for every
+run (set it with ``set``). Everything is checked on load with one-line errors
 naming the field; the resolved spec (scenario and vehicle config included, no file references)
 is stored in the campaign folder, so a resumed campaign runs exactly what was started.
 """
@@ -123,7 +126,9 @@ class CampaignFile:
 @dataclass(frozen=True)
 class Vary:
     """One uncertain field, resolved: ``path`` the config (or scenario) keys, ``index`` the
-    element indices (empty: the whole value), ``kind`` its value type, ``nominal`` the base value."""
+    element indices (empty: the whole value), ``kind`` its value type, ``sides`` who sees the
+    draw (``plant``, ``controller``), ``nominal`` the whole field's base value (defaults resolved:
+    what relative and offset draws apply to)."""
 
     field: str
     dist: str
@@ -139,6 +144,8 @@ class Vary:
     path: tuple[str, ...]
     index: tuple[int, ...]
     kind: str  # "float", "int", "bool", "str"
+    sides: tuple[str, ...]
+    nominal: Any
 
     @property
     def column(self) -> str:
@@ -157,7 +164,8 @@ class CampaignSpec:
     name: str
     description: str
     scenario: Scenario
-    base: dict  # the resolved vehicle config document (paper.toml, config file, scenario and spec overrides)
+    base: dict  # the vehicle config document (paper.toml, config file, scenario and spec overrides), defaults
+    # not yet resolved, so a link's default CoM and inertia follow its drawn mass and length
     controllers: tuple[str, ...]
     runs: int
     seed: int
@@ -250,8 +258,27 @@ def get_path(doc: dict, path: tuple[str, ...]) -> Any:
     return node
 
 
-def _default_target(section: str) -> str:
-    return "controller" if section in CONTROLLER_SECTIONS else "plant"
+def _default_target(path: tuple[str, ...]) -> str:
+    if path[0] == "scenario":
+        return "both"
+    return "controller" if path[0] in CONTROLLER_SECTIONS else "plant"
+
+
+def _sides(target: str) -> tuple[str, ...]:
+    return ("plant", "controller") if target == "both" else (target,)
+
+
+def freeze(v: Any) -> Any:
+    """Nested lists as nested tuples (a Vary is hashable)."""
+    return tuple(freeze(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
+def thaw(v: Any) -> Any:
+    return [thaw(x) for x in v] if isinstance(v, (list, tuple)) else v
+
+
+def _all_zero(v: Any) -> bool:
+    return all(_all_zero(x) for x in v) if isinstance(v, list) else v == 0
 
 
 # ---------------------------------------------------------------- loading
@@ -276,6 +303,8 @@ def _resolve_vary(i: int, raw: Any, base: dict, scenario_doc: dict) -> Vary:
         raise ConfigError(f"{where}: simulation settings are the same for every run; set them with 'set'")
     if section == "scenario" and len(path) > 1 and path[1] in SCENARIO_FIXED:
         raise ConfigError(f"{where}: the scenario's {path[1]} cannot vary")
+    if path == ("control", "controller"):
+        raise ConfigError(f"{where}: the controllers to compare are the campaign's 'controllers' list")
     if section not in PHYSICAL_SECTIONS + CONTROLLER_SECTIONS + WORLD_SECTIONS:
         known = ", ".join(PHYSICAL_SECTIONS + CONTROLLER_SECTIONS + WORLD_SECTIONS)
         raise ConfigError(f"{where}: unknown section '{section}' (known: {known})")
@@ -283,13 +312,17 @@ def _resolve_vary(i: int, raw: Any, base: dict, scenario_doc: dict) -> Vary:
         raise ConfigError(f"{where}: is a section; vary one of its keys")
     tp = _leaf_type(path, where)
     nominal_doc = scenario_doc if section == "scenario" else base
-    nominal = get_path(nominal_doc, path[1:] if section == "scenario" else path)
-    tp, nominal = _index_type(tp, index, nominal, where)
+    whole = get_path(nominal_doc, path[1:] if section == "scenario" else path)
+    tp, nominal = _index_type(tp, index, whole, where)
     kind = _kind(tp)
-    target = vf.target or _default_target(section)
+    target = vf.target or _default_target(path)
     if section in CONTROLLER_SECTIONS and target != "controller":
         raise ConfigError(f"{where}: target = {target!r}: control.* is the controller's own; use 'controller'")
-    if section in WORLD_SECTIONS and target != "plant":
+    if section == "scenario":
+        if path[1] != "object" and target != "both":
+            raise ConfigError(f"{where}: target = {target!r}: the scenario's {path[1]} is the task, known to both "
+                              "sides; use 'both' (only scenario.object.* may differ between world and controller)")
+    elif section in WORLD_SECTIONS and target != "plant":
         raise ConfigError(f"{where}: target = {target!r}: {section} describes the world; use 'plant'")
     mode = vf.mode or "absolute"
     is_list = isinstance(nominal, list)
@@ -298,6 +331,9 @@ def _resolve_vary(i: int, raw: Any, base: dict, scenario_doc: dict) -> Vary:
             raise ConfigError(f"{where}: mode = {mode!r} needs a numeric field ({kind} here); use absolute")
         if nominal is None:
             raise ConfigError(f"{where}: mode = {mode!r} needs a nominal value, and the field is not set")
+        if mode == "relative" and _all_zero(nominal):
+            raise ConfigError(f"{where}: mode = 'relative' on a nominal value of 0 never changes it; "
+                              "use 'offset' or 'absolute'")
     elif is_list:
         raise ConfigError(f"{where}: an absolute draw is one value; vary one element, e.g. {vf.field}[0]")
     _check_distribution(where, vf, values, weights, kind)
@@ -311,7 +347,7 @@ def _resolve_vary(i: int, raw: Any, base: dict, scenario_doc: dict) -> Vary:
         if kind not in ("float",):
             raise ConfigError(f"{where}: dist = {vf.dist!r} draws numbers, the field is {kind}; use dist = 'choice'")
     return Vary(vf.field, vf.dist, mode, target, vf.low, vf.high, vf.mean, vf.std, vf.clip, values, weights,
-                path, index, kind)
+                path, index, kind, _sides(target), freeze(whole))
 
 
 def _check_distribution(where: str, vf: VaryFile, values: Any, weights: Any, kind: str) -> None:
@@ -332,7 +368,7 @@ def _check_distribution(where: str, vf: VaryFile, values: Any, weights: Any, kin
         if weights is not None:
             ok = (isinstance(weights, list) and len(weights) == len(values)
                   and all(isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w >= 0
-                          for w in weights) and sum(weights) > 0)
+                          for w in weights) and 0 < sum(weights) < math.inf)
             if not ok:
                 raise ConfigError(f"{where}: weights = {weights}: need one nonnegative number per value, not all 0")
     elif values is not None or weights is not None:
@@ -399,30 +435,32 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
     doc = apply_overrides(doc, list(sc.config) + list(cf.set or ()))
     cfg = config_from_document(doc)
     plan(sc, cfg)  # the nominal run must be plannable (reach pose reachable)
-    base = to_document(cfg)
+    resolved = to_document(cfg)  # nominal values, defaults filled in
     scenario_doc = _scenario_document(sc)
-    varies = tuple(_resolve_vary(i, v, base, scenario_doc) for i, v in enumerate(varies_raw))
-    seen: dict[str, int] = {}
+    varies = tuple(_resolve_vary(i, v, resolved, scenario_doc) for i, v in enumerate(varies_raw))
     for i, v in enumerate(varies):
-        if v.column in seen:
-            raise ConfigError(f"vary[{i}] ({v.field}): varied twice for the {v.target} (also vary[{seen[v.column]}])")
-        seen[v.column] = i
-    for i, v in enumerate(varies):
-        for j, w in enumerate(varies):
-            if j != i and v.path == w.path and v.index != w.index and (v.index[: len(w.index)] == w.index):
-                raise ConfigError(f"vary[{i}] ({v.field}): overlaps vary[{j}] ({w.field})")
+        for j, w in enumerate(varies[:i]):
+            nested = v.index[: len(w.index)] == w.index or w.index[: len(v.index)] == v.index
+            shared = set(v.sides) & set(w.sides)
+            if v.path == w.path and nested and shared:
+                what = "varied twice" if v.index == w.index else "overlaps"
+                raise ConfigError(f"vary[{i}] ({v.field}): {what} for the {' and '.join(sorted(shared))} "
+                                  f"(also vary[{j}] ({w.field}))")
     success = cf.success or Success()
     if success.grasp is None:
         success = dataclasses.replace(success, grasp=bool(sc.object.enabled))
     if success.grasp and not sc.object.enabled:
         raise ConfigError(f"success.grasp = true: scenario '{sc.name}' has no object to grasp")
+    if success.max_ee_error is not None and not (sc.object.enabled and sc.arm.reach_start is not None):
+        raise ConfigError(f"success.max_ee_error = {success.max_ee_error}: scenario '{sc.name}' has no reach to an "
+                          "object, so no end-effector error")
     out = cf.output or Output()
     _check_trajectories(out.trajectory_rate or 0.0, cfg, sc.duration, cf.chunk_size or 100)
     return CampaignSpec(
         name=cf.name,
         description=cf.description or "",
         scenario=sc,
-        base=base,
+        base=doc,
         controllers=cf.controllers,
         runs=cf.runs,
         seed=cf.seed,
@@ -492,8 +530,9 @@ def spec_from_stored(d: dict) -> CampaignSpec:
     varies = []
     for v in d["varies"]:
         v = dict(v)
-        for k in ("values", "path", "index"):
+        for k in ("values", "path", "index", "sides"):
             v[k] = tuple(v[k])
+        v["nominal"] = freeze(v["nominal"])
         for k in ("clip", "weights"):
             v[k] = tuple(v[k]) if v[k] is not None else None
         varies.append(Vary(**v))

@@ -77,8 +77,7 @@ def table_bytes(columns: dict[str, np.ndarray], kinds: dict[str, str], fmt: str)
     """A table as Parquet or CSV bytes (columns in ``kinds`` order)."""
     names = list(kinds)
     if fmt == "parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        pa, pq = _pyarrow()
 
         types = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
         arrays = [pa.array(list(columns[k]) if kinds[k] == "str" else columns[k], type=types[kinds[k]])
@@ -95,6 +94,16 @@ def table_bytes(columns: dict[str, np.ndarray], kinds: dict[str, str], fmt: str)
     return out.getvalue().encode("utf-8")
 
 
+def _pyarrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ConfigError("this campaign keeps its tables in Parquet, which needs pyarrow "
+                          "(pip install pyarrow, or pip install 'aeromanip[dask]')") from None
+    return pa, pq
+
+
 def _csv_cell(v, kind: str) -> str:
     if kind == "float":
         return repr(float(v))  # repr round-trips a double exactly
@@ -105,7 +114,7 @@ def _csv_cell(v, kind: str) -> str:
 
 def read_table_file(path: Path, kinds: dict[str, str]) -> dict[str, np.ndarray]:
     if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
+        _, pq = _pyarrow()
 
         t = pq.read_table(path)
         out = {}
@@ -212,6 +221,8 @@ class Campaign:
                 f.attrs["columns"] = json.dumps({k: [s.start, s.stop] for k, s in res.trajectory_columns.items()})
                 f.attrs["description"] = ("log[run, sample, column]: t, state x, then the log channels "
                                           "(sim.loop.LOG_CHANNELS); NaN after a divergence and for invalid runs")
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -265,7 +276,10 @@ def create(folder: Path, spec: CampaignSpec, command: str = "") -> Campaign:
         os.chmod(tmp, 0o755)
         (tmp / CHUNKS).mkdir()
         (tmp / "spec.toml").write_text(spec.source, encoding="utf-8")
-        (tmp / MARKER).write_text(json.dumps(meta, indent=1, default=_json_default), encoding="utf-8")
+        with open(tmp / MARKER, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(meta, indent=1, default=_json_default))
+            fh.flush()
+            os.fsync(fh.fileno())
         if folder.exists():
             folder.rmdir()  # empty, checked above
         os.replace(tmp, folder)

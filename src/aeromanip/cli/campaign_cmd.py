@@ -94,6 +94,12 @@ def _check_executor(args: argparse.Namespace) -> None:
         raise ConfigError("--scheduler: only with --executor dask")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    if args.executor == "local" and args.workers is not None:
+        import numba
+
+        if args.workers > numba.config.NUMBA_NUM_THREADS:
+            raise ConfigError(f"--workers {args.workers}: the local executor has at most "
+                              f"{numba.config.NUMBA_NUM_THREADS} threads on this machine")
 
 
 def _execute(campaign, args: argparse.Namespace) -> int:
