@@ -213,3 +213,33 @@ def test_mcnemar_for_large_campaigns():
     exact = mcnemar_exact(10_100, 9_900)  # n = 20,000: exact
     approx = mcnemar_exact(10_100, 9_901)  # n = 20,001: approximation, one pair closer to even
     assert 0.15 < exact < 0.17 and abs(approx - exact) < 0.01
+
+
+def test_one_process_per_campaign_folder(tmp_path, capsys):
+    spec = load_spec(write_spec(tmp_path, "", runs=2))
+    camp = create(tmp_path / "c", spec)
+    camp.lock()
+    assert main(["campaign", "resume", str(camp.folder)]) == 2
+    assert "another process is running it now" in capsys.readouterr().err
+
+
+def test_ctrl_c_saves_what_is_done_and_says_how_to_resume(tmp_path):
+    spec_path = write_spec(tmp_path, MISMATCH, runs=48, chunk_size=2)
+    out = tmp_path / "camp"
+    proc = subprocess.Popen([sys.executable, "-m", "aeromanip.cli.main", "campaign", "run", str(spec_path),
+                             "--out", str(out), "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "chunks").is_dir() and len(list((out / "chunks").glob("*.parquet"))) >= 2:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and f"aeromanip campaign resume {out}" in err
+    assert "Traceback" not in err
+    camp = open_campaign(out)
+    assert 2 <= len(camp.done()) < len(camp.spec.chunks())
+    assert main(["campaign", "resume", str(out), "--no-report"]) == 0
+    assert_columns_equal(open_campaign(out).read_runs(), _reference(camp.spec))

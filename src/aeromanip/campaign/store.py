@@ -37,6 +37,7 @@ from aeromanip.config.loader import ConfigError
 MARKER = "campaign.json"
 CHUNKS = "chunks"
 TMP_PREFIX = ".tmp-"
+LOCK = ".lock"
 
 
 def _ext(fmt: str) -> str:
@@ -186,6 +187,24 @@ class Campaign:
     def pending(self):
         done = self.done()
         return [c for c in self.spec.chunks() if c.name not in done]
+
+    def lock(self) -> None:
+        """Take the folder for this process (an advisory lock the OS drops when the process ends,
+        however it ends), or refuse if another process is running the campaign."""
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock, the user keeps one process per folder
+            return
+        fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ConfigError(f"campaign '{self.folder}': another process is running it now; "
+                              "wait for it or stop it, then resume") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._lock_fd = fd
 
     def remove_partial(self) -> int:
         """Delete what a killed process left half-written; returns how many files."""

@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     _check_executor(args)
     spec = load_spec(args.spec)
     campaign = create(args.out, spec, command=" ".join(["aeromanip"] + sys.argv[1:]))
+    campaign.lock()
     sys.stderr.write(f"campaign {spec.name}: {spec.runs} runs x {len(spec.controllers)} controllers "
                      f"({', '.join(spec.controllers)}) in {len(spec.chunks())} chunks -> {args.out}\n")
     return _execute(campaign, args)
@@ -80,6 +81,7 @@ def resume(args: argparse.Namespace) -> int:
 
     _check_executor(args)
     campaign = open_campaign(args.folder, allow_code_change=args.allow_code_change)
+    campaign.lock()  # before touching anything: a running process's temporary files are not debris
     removed = campaign.remove_partial()
     done = len(campaign.spec.chunks()) - len(campaign.pending())
     sys.stderr.write(f"campaign {campaign.spec.name}: {done} of {len(campaign.spec.chunks())} chunks were done"
