@@ -8,6 +8,7 @@
     DIR/chunks/NAME.h5       its trajectories, when the spec keeps them (written before the table)
     DIR/runs.parquet         every run, once all chunks are done
     DIR/report/              written by ``aeromanip campaign report``
+    DIR/.lock                held (flock) by the process running the campaign: one at a time
 
 Every file is written under a temporary name, flushed to disk and renamed into place, so a chunk
 is either there whole or not at all: a process killed at any moment (``kill -9`` included) leaves

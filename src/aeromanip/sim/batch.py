@@ -39,6 +39,8 @@ def simulate_batch(
                    DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
 
 
+# The same body as simulate_batch on purpose: one Python function compiled twice with different
+# options would share one numba cache entry.
 @njit(nogil=True, cache=True)
 def simulate_batch_serial(
     plant, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF
