@@ -61,11 +61,35 @@ def law_analytic(qe, w, wd, wd_dot, k1, J, Jdot, tau_arm, k2, out):
     out[2] = tau[2]
 
 
+_OPS = ("fadd", "fsub", "fmul", "fdiv", "fneg")
+
+
 def fp_ops(dispatcher) -> dict[str, int]:
+    """Floating-point operations of the compiled function, counting each call to another compiled
+    function of the module by that function's own count (numba does not always inline a callee:
+    ``virtual_rate_derivative`` stays a call, and counting the caller alone would miss it)."""
     ir = next(iter(dispatcher.inspect_llvm().values()))
-    body = ir.split("define ")[1]  # the compiled function itself, not the Python wrapper
-    counts = {op: len(re.findall(rf"= {op} (?:\w+ )*double", body)) for op in ("fadd", "fsub", "fmul", "fdiv", "fneg")}
-    counts["calls (sqrt, trig)"] = len(re.findall(r"call double @llvm\.\w+\.f64|call double @(?:sin|cos|sqrt)", body))
+    bodies = {}
+    for chunk in ir.split("define ")[1:]:
+        name = re.search(r"@(\S+?)\(", chunk).group(1)
+        bodies[name] = chunk
+    memo: dict[str, dict[str, int]] = {}
+
+    def count(name: str) -> dict[str, int]:
+        if name in memo:
+            return memo[name]
+        body = bodies[name]
+        c = {op: len(re.findall(rf"= {op} (?:\w+ )*double", body)) for op in _OPS}
+        c["calls (sqrt, trig)"] = len(re.findall(r"call double @llvm\.\w+\.f64|call double @(?:sin|cos|sqrt)", body))
+        for callee in re.findall(r"call [^@\n]*@(\S+?)\(", body):
+            if callee in bodies and callee != name and not callee.startswith("cpython."):
+                for k, v in count(callee).items():
+                    c[k] += v
+        memo[name] = c
+        return c
+
+    entry = next(n for n in bodies if not n.startswith(("cpython.", "cfunc.")))  # the function, not a wrapper
+    counts = dict(count(entry))
     counts["total"] = sum(v for k, v in counts.items() if k != "calls (sqrt, trig)")
     return counts
 
