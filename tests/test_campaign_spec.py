@@ -154,3 +154,15 @@ def test_stored_spec_round_trips(tmp_path):
 
     again = spec_from_stored(json.loads(json.dumps(spec_to_document(spec))))
     assert again == spec
+
+
+def test_dask_without_distributed_is_refused_before_any_folder(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name, *a))
+    spec = write_spec(tmp_path, "")
+    out = tmp_path / "out"
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--executor", "dask"]) == 2
+    assert "needs dask's distributed package" in capsys.readouterr().err
+    assert not out.exists()

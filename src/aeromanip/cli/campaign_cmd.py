@@ -96,6 +96,11 @@ def _check_executor(args: argparse.Namespace) -> None:
         raise ConfigError("--scheduler: only with --executor dask")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    if args.executor == "dask":
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:  # before any folder is made
+            raise ConfigError("--executor dask: needs dask's distributed package (pip install 'aeromanip[dask]')")
     if args.executor == "local" and args.workers is not None:
         import numba
 
