@@ -1,0 +1,623 @@
+"""The compiled general serial-chain arm: kinematics, the paper model's quantities, and dynamics.
+
+Any serial chain of at most ``MAX_JOINTS`` revolute joints (:class:`aeromanip.vehicle.spec.ArmSpec`)
+is packed once into a flat float64 block (:func:`pack_chain`, layout ``CHAIN_HEADER`` /
+``CHAIN_JOINT`` below). Every compiled function is allocation-free: the caller passes scratch.
+
+One evaluation at a state:
+
+1. :func:`chain_fk` (theta, carried load mass) fills the kinematics scratch ``kin`` (layout
+   ``KIN_HEADER`` / ``KIN_LINK``): per link the rotation ``R_k`` (link frame -> body axes), the
+   joint origin ``o_k`` and axis ``a_k`` (body axes, relative to O_h), ``t_k = o_k x a_k``, the
+   CoM ``p_k``, the link's spatial inertia about O_h in body axes ``(m, h = m c, J)`` (the load,
+   a point mass at the end effector, belongs to the tip link), and the same for the subtree
+   ``S_k`` = links ``k .. n-1``; the end effector ``p_ee``. One sin/cos per joint.
+2. The others read ``kin``: the paper model's ``m_arm``, ``zeta``, ``J_tot - J_h``, ``tau_arm``
+   (Eq. 8-12, corrected), ``dJ_tot/dtheta_j`` and ``J_dot omega`` (general-core.md's subtree
+   formula), the end-effector Jacobian, the fixed-base ``M(theta)`` (CRBA) and bias
+   ``C thd + G`` (RNEA at zero joint acceleration), and the exact floating-base mass matrix and
+   right-hand side in :mod:`aeromanip.model.full_plant`'s convention.
+
+All in body axes about O_h, SI. Joint ``j``'s motion, as a spatial motion vector at O_h, is
+``s_j = (a_j, t_j)``: a point ``r`` of the subtree moves with ``a_j x r + t_j`` per rad. A body's
+spatial inertia at O_h maps ``(omega, v0)`` to ``(J omega + h x v0, m v0 - h x omega)``
+(Featherstone, "Rigid Body Dynamics Algorithms", ch. 2, 5-6, in ground-aligned coordinates).
+
+The carried load mass (kg) is an argument of :func:`chain_fk`, not part of the packed block: a
+simulation sets it at the grasp. ``n_joints = 0`` (no arm): every quantity is zero / empty and
+the floating base is the rigid body.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aeromanip._jit import block, kernel
+from aeromanip.model.arm import point_inertia
+from aeromanip.model.full_plant import _cholesky_solve
+from aeromanip.model.linalg import Mat3, Vec3, add, cross, dot, mat_add, mat_from_array, matvec, scale, sub, vec3
+from aeromanip.vehicle.spec import MAX_JOINTS, ArmSpec
+
+# ------------------------------------------------------------------ layouts (declared once)
+# (name, width, unit, meaning); offsets below are computed from these, never typed by hand.
+
+CHAIN_HEADER = (
+    ("n_joints", 1, "-", "number of joints n (stored as float); 0: no arm"),
+    ("pivot", 3, "m", "root frame origin in body axes (axes parallel to the body's)"),
+    ("tip_link", 1, "-", "index of the link carrying the end effector (-1: no arm)"),
+    ("tip_offset", 3, "m", "end effector in the tip link's frame"),
+)
+CHAIN_JOINT = (  # repeated MAX_JOINTS times with stride CHAIN_STRIDE, joint k at CHAIN_HEAD + k * CHAIN_STRIDE
+    ("origin_xyz", 3, "m", "joint frame origin in the parent frame"),
+    ("origin_rot", 9, "-", "joint frame -> parent frame rotation Ro, row-major (URDF rpy: Rz Ry Rx)"),
+    ("origin_rot_k", 9, "-", "Ro [axis x], row-major (Rodrigues, precomputed)"),
+    ("origin_rot_k2", 9, "-", "Ro [axis x]^2, row-major (Rodrigues, precomputed)"),
+    ("axis", 3, "-", "unit rotation axis in the joint frame"),
+    ("axis_parent", 3, "-", "Ro axis: the axis in the parent frame"),
+    ("mass", 1, "kg", "link mass"),
+    ("com", 3, "m", "link CoM in the link frame"),
+    ("inertia", 9, "kg m^2", "link inertia about its CoM, link axes, row-major"),
+    ("lower", 1, "rad", "position limit (may be -inf)"),
+    ("upper", 1, "rad", "position limit (may be +inf)"),
+    ("torque_limit", 1, "N m", "|tau_k| bound"),
+)
+KIN_HEADER = (
+    ("n_joints", 1, "-", "n (stored as float)"),
+    ("tip_link", 1, "-", "tip link index (-1: none)"),
+    ("p_ee", 3, "m", "end effector, body axes, from O_h (0 without an arm)"),
+    ("m_arm", 1, "kg", "mass of links and carried load"),
+    ("h_arm", 3, "kg m", "m_arm zeta: first mass moment of links and load about O_h"),
+    ("J_arm", 9, "kg m^2", "inertia of links and load about O_h, body axes (J_tot = J_h + J_arm)"),
+)
+KIN_LINK = (  # repeated per link with stride KIN_STRIDE
+    ("R", 9, "-", "link frame -> body axes, row-major"),
+    ("o", 3, "m", "joint origin, body axes, from O_h"),
+    ("a", 3, "-", "joint axis, body axes"),
+    ("t", 3, "m", "o x a: linear part of the joint's motion vector at O_h"),
+    ("p", 3, "m", "link CoM, body axes, from O_h"),
+    ("m", 1, "kg", "link mass (+ load on the tip link)"),
+    ("h", 3, "kg m", "first mass moment about O_h (+ load)"),
+    ("J", 9, "kg m^2", "inertia about O_h, body axes (+ load)"),
+    ("mS", 1, "kg", "subtree (links k..n-1, load) mass"),
+    ("hS", 3, "kg m", "subtree first mass moment about O_h"),
+    ("JS", 9, "kg m^2", "subtree inertia about O_h, body axes"),
+)
+
+
+def layout_offsets(decl) -> tuple[dict[str, int], int]:
+    """``({name: offset}, total width)`` of a layout declaration."""
+    off, i = {}, 0
+    for name, width, _unit, _meaning in decl:
+        off[name] = i
+        i += width
+    return off, i
+
+
+_CH, CHAIN_HEAD = layout_offsets(CHAIN_HEADER)
+_CJ, CHAIN_STRIDE = layout_offsets(CHAIN_JOINT)
+_KH, KIN_HEAD = layout_offsets(KIN_HEADER)
+_KL, KIN_STRIDE = layout_offsets(KIN_LINK)
+CHAIN_SIZE = CHAIN_HEAD + MAX_JOINTS * CHAIN_STRIDE  # packed block length (fixed, so batches stack)
+KIN_SIZE = KIN_HEAD + MAX_JOINTS * KIN_STRIDE  # kinematics scratch for any chain
+
+# module-level integers: numba folds them as compile-time constants
+C_N = _CH["n_joints"]
+C_PIVOT = _CH["pivot"]
+C_TIP = _CH["tip_link"]
+C_TIP_OFFSET = _CH["tip_offset"]
+CJ_XYZ = _CJ["origin_xyz"]
+CJ_ROT = _CJ["origin_rot"]
+CJ_AXIS = _CJ["axis"]
+CJ_AXIS_P = _CJ["axis_parent"]
+CJ_ROT_K = _CJ["origin_rot_k"]
+CJ_ROT_K2 = _CJ["origin_rot_k2"]
+CJ_MASS = _CJ["mass"]
+CJ_COM = _CJ["com"]
+CJ_INERTIA = _CJ["inertia"]
+CJ_LOWER = _CJ["lower"]
+CJ_UPPER = _CJ["upper"]
+CJ_TAU = _CJ["torque_limit"]
+K_N = _KH["n_joints"]
+K_TIP = _KH["tip_link"]
+K_PEE = _KH["p_ee"]
+K_MARM = _KH["m_arm"]
+K_HARM = _KH["h_arm"]
+K_JARM = _KH["J_arm"]
+KL_R = _KL["R"]
+KL_O = _KL["o"]
+KL_A = _KL["a"]
+KL_T = _KL["t"]
+KL_P = _KL["p"]
+KL_M = _KL["m"]
+KL_H = _KL["h"]
+KL_J = _KL["J"]
+KL_MS = _KL["mS"]
+KL_HS = _KL["hS"]
+KL_JS = _KL["JS"]
+
+
+def kin_size(n: int) -> int:
+    """Length of the kinematics scratch for ``n`` joints (``KIN_SIZE`` fits any chain)."""
+    return KIN_HEAD + n * KIN_STRIDE
+
+
+def force_scratch_size(n: int) -> int:
+    """Length of the RNEA scratch ``fs`` (6 per joint) of :func:`chain_bias` / :func:`chain_floating_assemble`."""
+    return 6 * n
+
+
+def floating_size(n: int) -> tuple[int, int]:
+    """``(len(M), len(r))`` of the floating-base system: ``(6 + n)^2`` and ``6 + n``."""
+    return (6 + n) * (6 + n), 6 + n
+
+
+# ------------------------------------------------------------------ packing (Python edge)
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
+def pack_chain(arm: ArmSpec | None) -> np.ndarray:
+    """The packed block (length ``CHAIN_SIZE``) of ``arm``; ``None``: no arm (``n_joints = 0``)."""
+    out = np.zeros(CHAIN_SIZE)
+    if arm is None or arm.n_joints == 0:
+        out[C_TIP] = -1.0
+        return out
+    n = arm.n_joints
+    if n > MAX_JOINTS:
+        raise ValueError(f"{n} joints: the compiled chain holds at most MAX_JOINTS = {MAX_JOINTS}")
+    if not 0 <= arm.tip_link < n:
+        raise ValueError(f"tip_link {arm.tip_link} is not a link index (0..{n - 1})")
+    out[C_N] = n
+    out[C_PIVOT : C_PIVOT + 3] = arm.pivot
+    out[C_TIP] = arm.tip_link
+    out[C_TIP_OFFSET : C_TIP_OFFSET + 3] = arm.tip_offset
+    for k, j in enumerate(arm.joints):
+        b = CHAIN_HEAD + k * CHAIN_STRIDE
+        ax = np.asarray(j.axis, dtype=float)
+        na = np.linalg.norm(ax)
+        if not na > 0.0:
+            raise ValueError(f"joint {j.name}: zero axis")
+        out[b + CJ_XYZ : b + CJ_XYZ + 3] = j.origin_xyz
+        Ro = rpy_matrix(j.origin_rpy)
+        ax = ax / na
+        K = np.array([[0.0, -ax[2], ax[1]], [ax[2], 0.0, -ax[0]], [-ax[1], ax[0], 0.0]])
+        out[b + CJ_ROT : b + CJ_ROT + 9] = Ro.ravel()
+        out[b + CJ_ROT_K : b + CJ_ROT_K + 9] = (Ro @ K).ravel()
+        out[b + CJ_ROT_K2 : b + CJ_ROT_K2 + 9] = (Ro @ K @ K).ravel()
+        out[b + CJ_AXIS : b + CJ_AXIS + 3] = ax
+        out[b + CJ_AXIS_P : b + CJ_AXIS_P + 3] = Ro @ ax
+        out[b + CJ_MASS] = j.mass
+        out[b + CJ_COM : b + CJ_COM + 3] = j.com
+        out[b + CJ_INERTIA : b + CJ_INERTIA + 9] = np.asarray(j.inertia, dtype=float).ravel()
+        out[b + CJ_LOWER] = j.lower
+        out[b + CJ_UPPER] = j.upper
+        out[b + CJ_TAU] = j.torque_limit
+    return out
+
+
+def kin_views(kin: np.ndarray) -> dict[str, np.ndarray]:
+    """Named copies of a filled kinematics scratch (Python edge, tests, logging): header entries
+    by name; per-link entries stacked, shape ``(n, 3)`` or ``(n, 3, 3)``."""
+    n = int(kin[K_N])
+    out: dict[str, np.ndarray] = {}
+    for name, width, _u, _m in KIN_HEADER:
+        v = kin[_KH[name] : _KH[name] + width].copy()
+        out[name] = v.reshape(3, 3) if width == 9 else v
+    for name, width, _u, _m in KIN_LINK:
+        rows = [kin[KIN_HEAD + k * KIN_STRIDE + _KL[name] :][:width] for k in range(n)]
+        v = np.array(rows).reshape(n, width)
+        out[name] = v.reshape(n, 3, 3) if width == 9 else (v[:, 0] if width == 1 else v)
+    return out
+
+
+# ------------------------------------------------------------------ small tuple helpers
+
+
+@kernel
+def _matmul(A: Mat3, B: Mat3) -> Mat3:
+    return (
+        (
+            A[0][0] * B[0][0] + A[0][1] * B[1][0] + A[0][2] * B[2][0],
+            A[0][0] * B[0][1] + A[0][1] * B[1][1] + A[0][2] * B[2][1],
+            A[0][0] * B[0][2] + A[0][1] * B[1][2] + A[0][2] * B[2][2],
+        ),
+        (
+            A[1][0] * B[0][0] + A[1][1] * B[1][0] + A[1][2] * B[2][0],
+            A[1][0] * B[0][1] + A[1][1] * B[1][1] + A[1][2] * B[2][1],
+            A[1][0] * B[0][2] + A[1][1] * B[1][2] + A[1][2] * B[2][2],
+        ),
+        (
+            A[2][0] * B[0][0] + A[2][1] * B[1][0] + A[2][2] * B[2][0],
+            A[2][0] * B[0][1] + A[2][1] * B[1][1] + A[2][2] * B[2][1],
+            A[2][0] * B[0][2] + A[2][1] * B[1][2] + A[2][2] * B[2][2],
+        ),
+    )
+
+
+@kernel
+def _mat_axpy(A: Mat3, s: float, B: Mat3, k: float, Cm: Mat3) -> Mat3:
+    """``A + s B + k C``."""
+    return (
+        add(add(A[0], scale(B[0], s)), scale(Cm[0], k)),
+        add(add(A[1], scale(B[1], s)), scale(Cm[1], k)),
+        add(add(A[2], scale(B[2], s)), scale(Cm[2], k)),
+    )
+
+
+@kernel
+def _congruence(R: Mat3, I: Mat3) -> Mat3:
+    """``R I R^T`` for a symmetric ``I``, exactly symmetric (6 of the 9 entries computed)."""
+    r0 = matvec(I, R[0])
+    r1 = matvec(I, R[1])
+    r2 = matvec(I, R[2])
+    x00 = dot(R[0], r0)
+    x01 = dot(R[0], r1)
+    x02 = dot(R[0], r2)
+    x11 = dot(R[1], r1)
+    x12 = dot(R[1], r2)
+    x22 = dot(R[2], r2)
+    return ((x00, x01, x02), (x01, x11, x12), (x02, x12, x22))
+
+
+@kernel
+def _sym_add(A: Mat3, B: Mat3) -> Mat3:
+    """``A + B`` for symmetric matrices, read from the upper triangles (the result is exactly symmetric)."""
+    x01 = A[0][1] + B[0][1]
+    x02 = A[0][2] + B[0][2]
+    x12 = A[1][2] + B[1][2]
+    return ((A[0][0] + B[0][0], x01, x02), (x01, A[1][1] + B[1][1], x12), (x02, x12, A[2][2] + B[2][2]))
+
+
+@kernel
+def _store3(a, i0: int, v: Vec3) -> None:
+    a[i0] = v[0]
+    a[i0 + 1] = v[1]
+    a[i0 + 2] = v[2]
+
+
+@kernel
+def _store9(a, i0: int, A: Mat3) -> None:
+    _store3(a, i0, A[0])
+    _store3(a, i0 + 3, A[1])
+    _store3(a, i0 + 6, A[2])
+
+
+# ------------------------------------------------------------------ forward kinematics
+
+
+@block
+def chain_fk(chain: np.ndarray, th, m_load: float, kin: np.ndarray) -> None:
+    """Fill ``kin`` (length ``>= kin_size(n)``) at joint angles ``th`` (rad, length ``>= n``) with
+    ``m_load`` (kg) carried at the end effector. See the module doc and ``KIN_LINK``."""
+    n = int(chain[C_N])
+    tip = int(chain[C_TIP])
+    kin[K_N] = n
+    kin[K_TIP] = tip
+    Rp = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    op = vec3(chain, C_PIVOT)
+    pee = (0.0, 0.0, 0.0)
+    for k in range(n):
+        b = CHAIN_HEAD + k * CHAIN_STRIDE
+        c = math.cos(th[k])
+        s = math.sin(th[k])
+        # joint rotation in the parent frame: Ro Rot(axis, theta) = Ro + s Ro[ax x] + (1 - c) Ro[ax x]^2
+        Rl = _mat_axpy(mat_from_array(chain, b + CJ_ROT), s, mat_from_array(chain, b + CJ_ROT_K),
+                       1.0 - c, mat_from_array(chain, b + CJ_ROT_K2))
+        if k == 0:  # the root frame has the body's axes
+            R = Rl
+            o = add(op, vec3(chain, b + CJ_XYZ))
+            a = vec3(chain, b + CJ_AXIS_P)
+        else:
+            R = _matmul(Rp, Rl)
+            o = add(op, matvec(Rp, vec3(chain, b + CJ_XYZ)))
+            a = matvec(Rp, vec3(chain, b + CJ_AXIS_P))
+        m = chain[b + CJ_MASS]
+        p = add(o, matvec(R, vec3(chain, b + CJ_COM)))
+        J = _sym_add(_congruence(R, mat_from_array(chain, b + CJ_INERTIA)), point_inertia(m, p))
+        h = scale(p, m)
+        if k == tip:
+            pee = add(o, matvec(R, vec3(chain, C_TIP_OFFSET)))
+            m += m_load
+            h = add(h, scale(pee, m_load))
+            J = _sym_add(J, point_inertia(m_load, pee))
+        kb = KIN_HEAD + k * KIN_STRIDE
+        _store9(kin, kb + KL_R, R)
+        _store3(kin, kb + KL_O, o)
+        _store3(kin, kb + KL_A, a)
+        _store3(kin, kb + KL_T, cross(o, a))
+        _store3(kin, kb + KL_P, p)
+        kin[kb + KL_M] = m
+        _store3(kin, kb + KL_H, h)
+        _store9(kin, kb + KL_J, J)
+        Rp = R
+        op = o
+    _store3(kin, K_PEE, pee)
+    # subtree composites, tip to root
+    mS = 0.0
+    hS = (0.0, 0.0, 0.0)
+    JS = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    for k in range(n - 1, -1, -1):
+        kb = KIN_HEAD + k * KIN_STRIDE
+        mS += kin[kb + KL_M]
+        hS = add(hS, vec3(kin, kb + KL_H))
+        JS = mat_add(JS, mat_from_array(kin, kb + KL_J))
+        kin[kb + KL_MS] = mS
+        _store3(kin, kb + KL_HS, hS)
+        _store9(kin, kb + KL_JS, JS)
+    kin[K_MARM] = mS
+    _store3(kin, K_HARM, hS)
+    _store9(kin, K_JARM, JS)
+
+
+# ------------------------------------------------------------------ the paper model's quantities
+
+
+@kernel
+def chain_mass(kin: np.ndarray) -> float:
+    """``m_arm``: links plus carried load, kg (``m_tot = m_h + m_arm``)."""
+    return kin[K_MARM]
+
+
+@kernel
+def chain_com(kin: np.ndarray) -> Vec3:
+    """Eq. 9 for any arm: ``zeta``, the CoM of links and load relative to O_h, body axes, m
+    (zero without mass)."""
+    m = kin[K_MARM]
+    if m > 0.0:
+        return scale(vec3(kin, K_HARM), 1.0 / m)
+    return (0.0, 0.0, 0.0)
+
+
+@kernel
+def chain_first_moment(kin: np.ndarray) -> Vec3:
+    """``m_arm zeta``, kg m (well defined for a massless arm too)."""
+    return vec3(kin, K_HARM)
+
+
+@kernel
+def chain_inertia(kin: np.ndarray) -> Mat3:
+    """The arm's part of Eq. 11-12 (corrected): ``sum_k R_k I_k R_k^T + m_k (|p_k|^2 I - p_k p_k^T)``
+    plus the load's point term, about O_h, body axes, kg m^2. ``J_tot = J_h +`` this."""
+    return mat_from_array(kin, K_JARM)
+
+
+@kernel
+def chain_gravity_torque(kin: np.ndarray, g_body: Vec3) -> Vec3:
+    """Eq. 8 (corrected) for any arm: ``tau_arm = m_arm zeta x g_body = m_arm g (R^T e3) x zeta``
+    with ``g_body = R^T (-g e3)`` (m/s^2), N m."""
+    return cross(vec3(kin, K_HARM), g_body)
+
+
+@kernel
+def chain_inertia_partial(kin: np.ndarray, j: int) -> Mat3:
+    """``dJ_tot/dtheta_j`` (kg m^2/rad) by general-core.md's subtree formula:
+    ``[a x] J_S - J_S [a x] + 2 (h_S . t) I - h_S t^T - t h_S^T`` (``h_S = m_S c_S``)."""
+    kb = KIN_HEAD + j * KIN_STRIDE
+    a = vec3(kin, kb + KL_A)
+    t = vec3(kin, kb + KL_T)
+    h = vec3(kin, kb + KL_HS)
+    J = mat_from_array(kin, kb + KL_JS)
+    # ([a x] J)_ik = (a x J[:, k])_i ; (J [a x])_ik = -(a x J[i, :])_k by symmetry of J: (J[a x]) = -([a x] J)^T
+    c0 = cross(a, (J[0][0], J[1][0], J[2][0]))
+    c1 = cross(a, (J[0][1], J[1][1], J[2][1]))
+    c2 = cross(a, (J[0][2], J[1][2], J[2][2]))
+    aJ = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
+    d = 2.0 * dot(h, t)
+    return (
+        (aJ[0][0] + aJ[0][0] + d - 2.0 * h[0] * t[0], aJ[0][1] + aJ[1][0] - h[0] * t[1] - t[0] * h[1],
+         aJ[0][2] + aJ[2][0] - h[0] * t[2] - t[0] * h[2]),
+        (aJ[1][0] + aJ[0][1] - h[1] * t[0] - t[1] * h[0], aJ[1][1] + aJ[1][1] + d - 2.0 * h[1] * t[1],
+         aJ[1][2] + aJ[2][1] - h[1] * t[2] - t[1] * h[2]),
+        (aJ[2][0] + aJ[0][2] - h[2] * t[0] - t[2] * h[0], aJ[2][1] + aJ[1][2] - h[2] * t[1] - t[2] * h[1],
+         aJ[2][2] + aJ[2][2] + d - 2.0 * h[2] * t[2]),
+    )
+
+
+@block
+def chain_inertia_rate_times(kin: np.ndarray, thd, w: Vec3) -> Vec3:
+    """``J_dot omega = sum_j thd_j (dJ/dtheta_j) omega`` without forming ``J_dot``, kg m^2/s^2:
+    per joint ``a x (J_S w) - J_S (a x w) + 2 (h_S . t) w - h_S (t . w) - t (h_S . w)``."""
+    n = int(kin[K_N])
+    out = (0.0, 0.0, 0.0)
+    for j in range(n):
+        kb = KIN_HEAD + j * KIN_STRIDE
+        a = vec3(kin, kb + KL_A)
+        t = vec3(kin, kb + KL_T)
+        h = vec3(kin, kb + KL_HS)
+        J = mat_from_array(kin, kb + KL_JS)
+        v = sub(cross(a, matvec(J, w)), matvec(J, cross(a, w)))
+        v = add(v, sub(scale(w, 2.0 * dot(h, t)), add(scale(h, dot(t, w)), scale(t, dot(h, w)))))
+        out = add(out, scale(v, thd[j]))
+    return out
+
+
+@block
+def chain_ee_jacobian(kin: np.ndarray, Jee: np.ndarray) -> None:
+    """End-effector position Jacobian ``d p_ee / d theta`` (m/rad), body axes, row-major 3 x n
+    into ``Jee`` (length ``>= 3 n``): column ``j`` is ``a_j x p_ee + t_j`` for ``j <= tip_link``."""
+    n = int(kin[K_N])
+    tip = int(kin[K_TIP])
+    pee = vec3(kin, K_PEE)
+    for j in range(n):
+        col = (0.0, 0.0, 0.0)
+        if j <= tip:
+            kb = KIN_HEAD + j * KIN_STRIDE
+            col = add(cross(vec3(kin, kb + KL_A), pee), vec3(kin, kb + KL_T))
+        Jee[j] = col[0]
+        Jee[n + j] = col[1]
+        Jee[2 * n + j] = col[2]
+
+
+@kernel
+def chain_torque_sat(chain: np.ndarray, k: int, tau: float) -> float:
+    """Joint ``k``'s torque limit ``|tau| <= tau_max_k`` (N m)."""
+    lim = chain[CHAIN_HEAD + k * CHAIN_STRIDE + CJ_TAU]
+    return min(lim, max(-lim, tau))
+
+
+# ------------------------------------------------------------------ dynamics: CRBA and RNEA
+
+
+@block
+def _crba_joints(kin: np.ndarray, M: np.ndarray, ld: int, off: int, base: bool) -> None:
+    """Write the joint columns of the mass matrix (row-major, leading dimension ``ld``, joints at
+    rows/columns ``off + j``): ``f = I_Sj s_j = (J_S a + h_S x t, m_S t - h_S x a)``,
+    ``M_ij = s_i . f`` for ``i <= j``; with ``base`` also the u rows (0-2, ``f`` linear) and the
+    omega rows (3-5, ``f`` angular) of the floating base."""
+    n = int(kin[K_N])
+    for j in range(n):
+        kb = KIN_HEAD + j * KIN_STRIDE
+        a = vec3(kin, kb + KL_A)
+        t = vec3(kin, kb + KL_T)
+        mS = kin[kb + KL_MS]
+        h = vec3(kin, kb + KL_HS)
+        fn = add(matvec(mat_from_array(kin, kb + KL_JS), a), cross(h, t))
+        ff = sub(scale(t, mS), cross(h, a))
+        cj = off + j
+        if base:
+            for i in range(3):
+                M[i * ld + cj] = ff[i]
+                M[cj * ld + i] = ff[i]
+                M[(3 + i) * ld + cj] = fn[i]
+                M[cj * ld + 3 + i] = fn[i]
+        for i in range(j + 1):
+            ib = KIN_HEAD + i * KIN_STRIDE
+            v = dot(vec3(kin, ib + KL_A), fn) + dot(vec3(kin, ib + KL_T), ff)
+            M[(off + i) * ld + cj] = v
+            M[cj * ld + off + i] = v
+
+
+@block
+def chain_mass_matrix(kin: np.ndarray, M: np.ndarray) -> None:
+    """The arm's fixed-base joint-space mass matrix ``M(theta)`` (CRBA), kg m^2, row-major n x n
+    into ``M`` (length ``>= n^2``), the load included."""
+    n = int(kin[K_N])
+    _crba_joints(kin, M, n, 0, False)
+
+
+@block
+def _rnea(kin: np.ndarray, w: Vec3, u: Vec3, thd, gb: Vec3, fs: np.ndarray) -> tuple[Vec3, Vec3]:
+    """RNEA at zero acceleration of base and joints, base moving with ``(omega, u)``, gravity
+    ``gb`` (body axes) on every link: ``fs[6 j : 6 j + 6]`` gets the subtree force ``F_j``
+    ``(n, f)`` at O_h (N m, N); returns the chain's total ``F_0`` (zeros without an arm).
+
+    ``V_k = V_{k-1} + s_k thd_k``, ``A_k = A_{k-1} + (V_k x s_k) thd_k`` with ``V_-1 = (omega, u)``
+    and ``A_-1 = (0, -gb)``; ``f_k = I_k A_k + V_k x* I_k V_k``."""
+    n = int(kin[K_N])
+    Vw = w
+    Vv = u
+    Aw = (0.0, 0.0, 0.0)
+    Av = (-gb[0], -gb[1], -gb[2])
+    for k in range(n):
+        kb = KIN_HEAD + k * KIN_STRIDE
+        a = vec3(kin, kb + KL_A)
+        t = vec3(kin, kb + KL_T)
+        qd = thd[k]
+        Vw = add(Vw, scale(a, qd))
+        Vv = add(Vv, scale(t, qd))
+        Aw = add(Aw, scale(cross(Vw, a), qd))
+        Av = add(Av, scale(add(cross(Vw, t), cross(Vv, a)), qd))
+        m = kin[kb + KL_M]
+        h = vec3(kin, kb + KL_H)
+        J = mat_from_array(kin, kb + KL_J)
+        IVn = add(matvec(J, Vw), cross(h, Vv))
+        IVf = sub(scale(Vv, m), cross(h, Vw))
+        fn = add(add(matvec(J, Aw), cross(h, Av)), add(cross(Vw, IVn), cross(Vv, IVf)))
+        ff = add(sub(scale(Av, m), cross(h, Aw)), cross(Vw, IVf))
+        _store3(fs, 6 * k, fn)
+        _store3(fs, 6 * k + 3, ff)
+    Fn = (0.0, 0.0, 0.0)
+    Ff = (0.0, 0.0, 0.0)
+    for k in range(n - 1, -1, -1):
+        Fn = add(Fn, vec3(fs, 6 * k))
+        Ff = add(Ff, vec3(fs, 6 * k + 3))
+        _store3(fs, 6 * k, Fn)
+        _store3(fs, 6 * k + 3, Ff)
+    return Fn, Ff
+
+
+@block
+def chain_bias(kin: np.ndarray, thd, g_body: Vec3, fs: np.ndarray, b: np.ndarray) -> None:
+    """The arm on a body held still: ``b = C(theta, thd) thd + G`` (N m, length n) with gravity
+    ``g_body`` (body axes, m/s^2), so ``M theta_dd + b = tau``; ``fs``: scratch ``>= 6 n``."""
+    n = int(kin[K_N])
+    z = (0.0, 0.0, 0.0)
+    _rnea(kin, z, z, thd, g_body, fs)
+    for j in range(n):
+        kb = KIN_HEAD + j * KIN_STRIDE
+        b[j] = dot(vec3(kin, kb + KL_A), vec3(fs, 6 * j)) + dot(vec3(kin, kb + KL_T), vec3(fs, 6 * j + 3))
+
+
+@block
+def chain_floating_assemble(
+    kin: np.ndarray,
+    m_h: float,
+    J_h: Mat3,
+    u: Vec3,
+    w: Vec3,
+    thd,
+    g_body: Vec3,
+    f_body: Vec3,
+    tau_body: Vec3,
+    tau_joint,
+    fs: np.ndarray,
+    M: np.ndarray,
+    r: np.ndarray,
+) -> None:
+    """Exact floating-base dynamics of body + chain + load, ``M nu_dot = r``, in the convention of
+    :func:`aeromanip.model.full_plant.assemble`: ``nu = [u, omega, theta_dot]`` (``u = R^T v``,
+    m/s; rad/s), body axes, gravity ``g_body`` on every mass, body of mass ``m_h`` (kg) at O_h
+    with inertia ``J_h`` (kg m^2, about O_h). Applied loads at O_h in body axes: ``f_body`` (N,
+    thrust, drag, external), ``tau_body`` (N m) and joint torques ``tau_joint`` (N m, already
+    limited). ``M`` row-major ``(6 + n)^2``, ``r = Q - h`` length ``6 + n``, ``fs`` ``>= 6 n``.
+    Solve with :func:`solve_spd` ``(M, r, 6 + n)``."""
+    n = int(kin[K_N])
+    N = 6 + n
+    for i in range(N * N):
+        M[i] = 0.0
+    mt = m_h + kin[K_MARM]
+    h = vec3(kin, K_HARM)
+    J = mat_add(J_h, mat_from_array(kin, K_JARM))
+    for i in range(3):
+        M[i * N + i] = mt
+        for k in range(3):
+            M[(3 + i) * N + 3 + k] = J[i][k]
+    # M_u,omega = -[h x]; M_omega,u = [h x]
+    M[0 * N + 4] = h[2]
+    M[0 * N + 5] = -h[1]
+    M[1 * N + 3] = -h[2]
+    M[1 * N + 5] = h[0]
+    M[2 * N + 3] = h[1]
+    M[2 * N + 4] = -h[0]
+    M[4 * N + 0] = h[2]
+    M[5 * N + 0] = -h[1]
+    M[3 * N + 1] = -h[2]
+    M[5 * N + 1] = h[0]
+    M[3 * N + 2] = h[1]
+    M[4 * N + 2] = -h[0]
+    _crba_joints(kin, M, N, 6, True)
+    # bias: chain by RNEA, the body (h = 0) in closed form
+    Fn, Ff = _rnea(kin, w, u, thd, g_body, fs)
+    gyro = cross(w, matvec(J_h, w))
+    wu = cross(w, u)
+    for i in range(3):
+        r[i] = f_body[i] - Ff[i] - m_h * (wu[i] - g_body[i])
+        r[3 + i] = tau_body[i] - Fn[i] - gyro[i]
+    for j in range(n):
+        kb = KIN_HEAD + j * KIN_STRIDE
+        r[6 + j] = tau_joint[j] - (
+            dot(vec3(kin, kb + KL_A), vec3(fs, 6 * j)) + dot(vec3(kin, kb + KL_T), vec3(fs, 6 * j + 3))
+        )
+
+
+solve_spd = _cholesky_solve  # ``solve_spd(M, r, N)``: M x = r in place (r becomes x), M overwritten
