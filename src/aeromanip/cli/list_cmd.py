@@ -1,4 +1,4 @@
-"""``aeromanip list``: scenarios, controllers and plants."""
+"""``aeromanip list``: vehicles, scenarios, controllers and plants."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ CONTROLLERS = {
 def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:
     p = sub.add_parser(
         "list",
-        help="list scenarios, controllers and plants",
-        description="List the shipped scenarios, the controllers and the plants.",
+        help="list vehicles, scenarios, controllers and plants",
+        description="List the shipped vehicles and scenarios, the controllers and the plants.",
         epilog="example:\n  aeromanip list",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -27,6 +27,11 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 
 
 def run(args: argparse.Namespace) -> int:
+    from aeromanip.vehicle.catalog import load_vehicle_config, shipped_vehicles, vehicle_description, vehicle_summary
+
+    print("vehicles:")
+    for name, path in shipped_vehicles().items():
+        print(f"  {name:14s} {vehicle_summary(load_vehicle_config(name))}: {vehicle_description(path)}")
     print("scenarios:")
     for name, desc in builtin_scenarios().items():
         print(f"  {name:14s} {desc}")

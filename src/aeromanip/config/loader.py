@@ -25,15 +25,7 @@ from typing import Any
 import numpy as np
 
 from aeromanip.config.schema import Config, Link
-from aeromanip.model.layout import MAX_ROTORS
-
-
-class ConfigError(ValueError):
-    """A configuration problem, described in one line (field, value, reason)."""
-
-    def __init__(self, message: str) -> None:
-        # a key, value or file name with a line break must not split the one-line message
-        super().__init__(message.replace("\r", "\\r").replace("\n", "\\n"))
+from aeromanip.errors import ConfigError
 
 
 def _fmt(value: Any) -> str:
@@ -83,6 +75,42 @@ def merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+_ARM_CHAIN_KEYS = ("urdf", "joints", "tip_link", "tip_offset", "torque_limit")
+
+
+def _reset_arm_below(base: dict[str, Any], over_arm: Mapping[str, Any]) -> None:
+    """A layer that names a new arm (``urdf`` or ``joints``) replaces the lower layers' arm chain
+    (their urdf, joints, tip and torque limits); one that disables the arm drops their torque limits."""
+    arm = base.get("arm")
+    if not isinstance(arm, dict):
+        return
+    if "urdf" in over_arm or "joints" in over_arm:
+        drop: tuple[str, ...] = _ARM_CHAIN_KEYS
+    elif over_arm.get("enabled") is False:
+        drop = ("torque_limit",)
+    else:
+        return
+    for key in drop:
+        if key not in over_arm:
+            arm.pop(key, None)
+
+
+def merge_layer(base: dict[str, Any], over: Mapping[str, Any], folder: str | Path | None = None) -> dict[str, Any]:
+    """Merge one configuration layer (a vehicle or ``--config`` file) over ``base``.
+
+    As :func:`merge`, and: a relative ``arm.urdf`` is made absolute against ``folder`` (the folder
+    of the file that names it), and a layer naming a new arm replaces the lower layers' chain."""
+    out = copy.deepcopy(base)
+    over_arm = over.get("arm")
+    if isinstance(over_arm, Mapping):
+        _reset_arm_below(out, over_arm)
+        urdf = over_arm.get("urdf")
+        if isinstance(urdf, str) and urdf and folder is not None and not Path(urdf).is_absolute():
+            over = dict(over)
+            over["arm"] = dict(over_arm, urdf=str((Path(folder) / urdf).resolve()))
+    return merge(out, over)
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``"arm.link1.mass=0.4"`` -> (["arm", "link1", "mass"], 0.4). Values are TOML values
     (numbers, booleans, ``[1, 2]`` lists, quoted strings); a bare word is taken as a string."""
@@ -106,6 +134,8 @@ def apply_overrides(doc: dict[str, Any], overrides: Sequence[str], schema: type 
     out = copy.deepcopy(doc)
     for text in overrides:
         parts, value = parse_override(text)
+        if schema is Config and len(parts) == 2 and parts[0] == "arm":
+            _reset_arm_below(out, {parts[1]: value})
         cls: Any = schema
         table = out
         for depth, name in enumerate(parts):
@@ -158,6 +188,8 @@ def _check_scalar(path: str, value: Any, check: str | None, unit: str) -> None:
 def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     """Convert a TOML value to the field type ``tp``, checking type, length and bounds."""
     origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return build(tp, value, path)
     if tp is str:
         choices = meta.get("choices") or ()
         if not isinstance(value, str):
@@ -172,7 +204,7 @@ def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             _fail(path, value, "expected a number")
-        if not math.isfinite(value):
+        if math.isnan(value) or (not math.isfinite(value) and meta.get("check") != "extended"):
             _fail(path, value, "must be finite")
         _check_scalar(path, float(value), meta.get("check"), meta.get("unit", ""))
         return float(value)
@@ -242,13 +274,17 @@ def _resolve_link(path: str, link: Link) -> Link:
 
 
 def resolve_defaults(cfg: Config) -> Config:
-    """Fill every optional field with its documented default (link CoM, slender-rod inertia)."""
+    """Fill the optional fields with their documented defaults (link CoM, slender-rod inertia, the
+    arm's joints, ``arm.enabled``, the torque limits one per joint, an absolute ``arm.urdf``).
+    Fields whose default is "absent" (``rotors.positions``, ``arm.urdf``, ...) stay ``None``."""
+    from aeromanip.vehicle.build import resolve_arm
+
     arm = dataclasses.replace(
         cfg.arm,
         link1=_resolve_link("arm.link1", cfg.arm.link1),
         link2=_resolve_link("arm.link2", cfg.arm.link2),
     )
-    return dataclasses.replace(cfg, arm=arm)
+    return dataclasses.replace(cfg, arm=resolve_arm(arm))
 
 
 _TRIANGLE = "principal moments violate the triangle inequality (no real body has them)"
@@ -277,45 +313,12 @@ def validate_physics(cfg: Config) -> None:
     a, b, c = np.sort(eig)
     if a + b < c * (1 - 1e-9):
         _fail("body.inertia", cfg.body.inertia, _TRIANGLE)
-    _check_link("arm.link1", cfg.arm.link1)
-    _check_link("arm.link2", cfg.arm.link2)
+    from aeromanip.vehicle.build import arm_kind, validate_vehicle
 
-    r = cfg.rotors
-    n = len(r.angles_deg)
-    if not 4 <= n <= MAX_ROTORS:
-        _fail("rotors.angles_deg", r.angles_deg, f"need 4 to {MAX_ROTORS} rotors for thrust, roll, pitch and yaw")
-    if len(r.spin) != n:
-        _fail("rotors.spin", r.spin, f"needs one sign per rotor ({n} in rotors.angles_deg)")
-    if r.thrust_max <= r.thrust_min:
-        _fail("rotors.thrust_max", r.thrust_max, f"must exceed rotors.thrust_min = {r.thrust_min} N")
-    from aeromanip.model.rotors import allocation_matrix, hexacopter_positions
-
-    B = allocation_matrix(hexacopter_positions(r.radius, r.angles_deg), r.spin, r.yaw_moment_coefficient)
-    if np.linalg.matrix_rank(B, tol=1e-9) < 4:
-        _fail(
-            "rotors.angles_deg",
-            r.angles_deg,
-            "layout (with rotors.spin and yaw_moment_coefficient) cannot produce independent "
-            "thrust, roll, pitch and yaw",
-        )
-
-    g = cfg.environment.gravity
-    m_empty = cfg.body.mass + cfg.arm.link1.mass + cfg.arm.link2.mass
-    m_full = m_empty + cfg.load.mass
-    if n * r.thrust_max <= m_full * g:
-        _fail(
-            "rotors.thrust_max",
-            r.thrust_max,
-            f"{n} rotors x {r.thrust_max:g} N = {n * r.thrust_max:.4g} N cannot hold the vehicle's "
-            f"weight with its load ({m_full * g:.4g} N) in hover",
-        )
-    if n * r.thrust_min >= m_empty * g and g > 0:
-        _fail(
-            "rotors.thrust_min",
-            r.thrust_min,
-            f"{n} rotors x {r.thrust_min:g} N = {n * r.thrust_min:.4g} N exceeds the vehicle's weight "
-            f"({m_empty * g:.4g} N): it cannot hover",
-        )
+    if arm_kind(cfg.arm) == "paper":
+        _check_link("arm.link1", cfg.arm.link1)
+        _check_link("arm.link2", cfg.arm.link2)
+    validate_vehicle(cfg)  # rotor layout, hover, arm chain, one initial angle per joint
     s = cfg.simulation
     if s.duration < s.dt:
         _fail("simulation.duration", s.duration, f"must be at least one step (simulation.dt = {s.dt} s)")
@@ -365,7 +368,7 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     """
     doc = default_document()
     if path is not None:
-        doc = merge(doc, read_toml(path))
+        doc = merge_layer(doc, read_toml(path), Path(path).parent)
     doc = apply_overrides(doc, overrides)
     return config_from_document(doc)
 
@@ -374,6 +377,8 @@ def to_document(obj: Any) -> Any:
     """A Config (or section) as plain dicts/lists, ready to write as TOML or JSON."""
     if dataclasses.is_dataclass(obj):
         return {f.name: to_document(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, float) and math.isinf(obj):
+        return obj
     if isinstance(obj, tuple):
         return [to_document(v) for v in obj]
     return obj
@@ -396,15 +401,29 @@ def to_toml(obj: Any) -> str:
     doc = to_document(obj)
     lines: list[str] = []
 
+    def is_table_array(v: Any) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
     def emit(table: Mapping[str, Any], name: str) -> None:
-        scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
+        # None is "absent" (a default the loader fills again): not written
+        scalars = {
+            k: v for k, v in table.items() if not isinstance(v, dict) and not is_table_array(v) and v is not None
+        }
         subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
+        arrays = {k: v for k, v in table.items() if is_table_array(v)}
         if name and scalars:
             lines.append(f"[{name}]")
         for k, v in scalars.items():
             lines.append(f"{k} = {_toml_value(v)}")
         if name and scalars:
             lines.append("")
+        for k, items in arrays.items():
+            for item in items:
+                lines.append(f"[[{name}.{k}]]" if name else f"[[{k}]]")
+                for kk, vv in item.items():
+                    if vv is not None:
+                        lines.append(f"{kk} = {_toml_value(vv)}")
+                lines.append("")
         for k, v in subtables.items():
             emit(v, f"{name}.{k}" if name else k)
 

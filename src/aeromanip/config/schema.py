@@ -19,7 +19,7 @@ def spec(
 ) -> Any:
     """Field metadata: ``unit``, a one-line ``doc``, a scalar ``check`` applied to every
     element (``"positive"``, ``"nonnegative"``, ``"sign"``), a required list ``length`` and,
-    for strings, the allowed ``choices``."""
+    for strings, the allowed ``choices``. ``"extended"`` admits -inf and +inf (not NaN)."""
     return {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices}
 
 
@@ -65,6 +65,13 @@ class Rotors:
     thrust_min: float = _f("N", "lower thrust bound per rotor", "nonnegative")
     thrust_max: float = _f("N", "upper thrust bound per rotor", "positive")
     time_constant: float = _f("s", "first-order rotor lag (0: none)", "nonnegative")
+    positions: tuple[Vec3, ...] | None = _opt(
+        "m", "rotor hub positions [x, y, z] in body axes, one per rotor; replace radius and angles_deg "
+        "(default: the circle)"
+    )
+    directions: tuple[Vec3, ...] | None = _opt(
+        "-", "unit thrust direction [x, y, z] in body axes, one per rotor (default +z_b for all)"
+    )
 
 
 @dataclass(frozen=True)
@@ -82,11 +89,51 @@ class Link:
 
 
 @dataclass(frozen=True)
+class ArmJoint:
+    """One revolute joint of a general chain (``[[arm.joints]]``) and the link it turns.
+
+    Frames as URDF (:mod:`aeromanip.vehicle.spec`): the joint frame is the parent link's frame
+    (the pivot frame for the first joint) moved by ``origin_xyz`` and turned by ``origin_rpy_deg``."""
+
+    name: str = _f("-", "joint name")
+    axis: Vec3 = _f("-", "unit rotation axis in the joint frame", length=3)
+    mass: float = _f("kg", "mass of the link this joint turns", "nonnegative")
+    inertia: Mat3 = _f("kg m^2", "link inertia about its CoM in link axes, symmetric positive semidefinite", length=3)
+    link: str | None = _opt("-", "name of the link this joint turns (default: joint name + '_link')")
+    origin_xyz: Vec3 | None = _opt("m", "joint frame origin in the parent link's frame (default 0)", length=3)
+    origin_rpy_deg: Vec3 | None = _opt(
+        "deg", "joint frame roll, pitch, yaw about the parent's fixed x, y, z (default 0)", length=3
+    )
+    lower_deg: float | None = _opt("deg", "lower position limit (default -inf: none)", "extended")
+    upper_deg: float | None = _opt("deg", "upper position limit (default +inf: none)", "extended")
+    torque_limit: float | None = _opt("N m", "|tau| bound (default: from arm.torque_limit)", "positive")
+    com: Vec3 | None = _opt("m", "link centre of mass in the link frame (default 0)", length=3)
+
+
+@dataclass(frozen=True)
 class Arm:
     pivot: Vec3 = _f("m", "joint 1 position in body axes (Eq. 10: 0)", length=3)
-    torque_limit: tuple[float, float] = _f("N m", "joint torque limits", "positive", length=2)
-    link1: Link = _section("first link (at the pivot)")
-    link2: Link = _section("second link (carries the gripper)")
+    link1: Link = _section("first link of the paper arm (at the pivot)")
+    link2: Link = _section("second link of the paper arm (carries the gripper)")
+    torque_limit: tuple[float, ...] | None = _opt(
+        "N m",
+        "joint torque limits, one per joint (the paper arm: 2); for [[arm.joints]] or a URDF arm the "
+        "default is each joint's own torque_limit / URDF effort",
+        "positive",
+    )
+    enabled: bool | None = _opt("-", "whether the vehicle carries an arm (default true; false: bare multirotor)")
+    joints: tuple[ArmJoint, ...] | None = _opt(
+        "-", "a general serial chain as [[arm.joints]] tables, root first; replaces link1 / link2"
+    )
+    urdf: str | None = _opt(
+        "-", "URDF file of the arm (relative to the file that names it); replaces link1 / link2 and joints"
+    )
+    tip_link: str | None = _opt(
+        "-", "link carrying the end effector (URDF: default the only leaf; joints: default the last)"
+    )
+    tip_offset: Vec3 | None = _opt(
+        "m", "end effector in the tip link's frame, for [[arm.joints]] (default 0; URDF: its origin)", length=3
+    )
 
 
 @dataclass(frozen=True)
@@ -134,8 +181,8 @@ class Initial:
     velocity: Vec3 = _f("m/s", "velocity of O_h, world axes", length=3)
     attitude_deg: Vec3 = _f("deg", "roll, pitch, yaw (Z-Y-X)", length=3)
     rate: Vec3 = _f("rad/s", "body rate, body axes", length=3)
-    theta_deg: tuple[float, float] = _f("deg", "joint angles", length=2)
-    theta_rate_deg: tuple[float, float] = _f("deg/s", "joint rates", length=2)
+    theta_deg: tuple[float, ...] = _f("deg", "joint angles, one per joint of the arm")
+    theta_rate_deg: tuple[float, ...] = _f("deg/s", "joint rates, one per joint of the arm")
 
 
 @dataclass(frozen=True)
@@ -188,7 +235,7 @@ class Config:
     environment: Environment = _section("environment")
     body: Body = _section("multirotor body")
     rotors: Rotors = _section("rotors")
-    arm: Arm = _section("2-DoF arm")
+    arm: Arm = _section("arm: the paper's 2-DoF arm, a [[arm.joints]] chain, a URDF file, or none")
     load: Load = _section("object to grasp")
     drag: Drag = _section("aerodynamic drag")
     simulation: Simulation = _section("simulation settings")
