@@ -43,7 +43,7 @@ def grab_table(plant: str) -> str:
             r = run_scenario(sc, c, plant=plant)
             tr = r.trajectory
             t = tr["t"]
-            err = error_deg(tr["x"][:, 6:10], tr["q_d"])
+            err = error_deg(tr.view("x").q, tr["q_d"])
             win = (t >= base.arm.reach_start) & (t <= base.arm.reach_start + dur + 2.0)
             m = r.metrics
             rows.append(f"| {dur:g} s | {c} | {err[win].max():.2f} | {np.sqrt((err[win] ** 2).mean()):.2f} | "
@@ -63,7 +63,7 @@ def sweep_table(plant: str) -> str:
             arm_wp = np.radians([[0, 0], [0, 0], [-90, 0], [0, 0]])
             tr = run(s, 1.5 + 2 * T, np.array([0.0]), np.zeros((1, 4)), arm_t, arm_wp, mode="attitude", log_every=1,
                      plant=plant)
-            q = tr["x"][:, 6:10]
+            q = tr.view("x").q
             ang = np.degrees(2 * np.arcsin(np.clip(np.linalg.norm(q[:, 1:], axis=1), 0, 1)))
             rows.append(f"| {T:g} s | {c} | {ang.max():.2f} | {np.sqrt((ang ** 2).mean()):.2f} |")
     return "\n".join(rows)

@@ -68,12 +68,13 @@ from aeromanip.model.arm import (
     inertia_total,
 )
 from aeromanip.model.full_plant import N_GEN, assemble
-from aeromanip.model.layout import P_DRAG_ROT, P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
+from aeromanip.model.layout import N_DIST, P_DRAG_ROT, P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
 from aeromanip.model.linalg import cross, mat_from_array, matvec, solve3, vec3
 from aeromanip.model.rotors import allocate
 from aeromanip.quat import quat, rotmat
+from aeromanip.sim.layout import R_ACCELERATION, R_POSITION, R_VELOCITY, R_YAW
 
-_ZERO_DIST = np.zeros(9)
+_ZERO_DIST = np.zeros(N_DIST)
 
 
 def make_controller_state() -> np.ndarray:
@@ -92,10 +93,10 @@ def position_update(y: np.ndarray, ref: np.ndarray, mpar: np.ndarray, cpar: np.n
     f_tot, qd_raw = position_control(
         vec3(y, X_P),
         vec3(y, X_V),
-        vec3(ref, 0),
-        vec3(ref, 3),
-        vec3(ref, 6),
-        ref[9],
+        vec3(ref, R_POSITION),
+        vec3(ref, R_VELOCITY),
+        vec3(ref, R_ACCELERATION),
+        ref[R_YAW],
         quat(y, X_Q),
         m_tot,
         mpar[P_G],

@@ -6,10 +6,15 @@ inertias, arm geometry, a grasped load it is told of) is a separate plant parame
 ``mpar`` built by :func:`aeromanip.model.params.build_params`, which may differ from the
 plant's own (model mismatch).
 
-Gains ``cpar`` (see :mod:`aeromanip.control.gains` for how they are filled):
+Both are declared once below (:class:`~aeromanip.layout.Layout`); the ``C_*`` and ``S_*``
+constants derive from the declarations, the tables are in docs/layouts.md. How the gains are
+filled: :mod:`aeromanip.control.gains`.
 """
 
 from __future__ import annotations
+
+from aeromanip.layout import Field, Layout
+from aeromanip.model.layout import FIXED
 
 # ---- controller kinds (C_KIND) ----
 KIND_BACKSTEPPING = 0
@@ -17,42 +22,91 @@ KIND_PD = 1
 KIND_BACKSTEPPING_FF = 2  # backstepping plus the feed-forward of the arm's reaction (full model)
 CONTROLLER_KINDS = {"backstepping": KIND_BACKSTEPPING, "pd": KIND_PD, "backstepping-ff": KIND_BACKSTEPPING_FF}
 
-# ---- gains ----
-C_KIND = 0  # which attitude law
-C_KP_POS = 1  # 3, position loop proportional gains, 1/s^2 (world x, y, z)
-C_KD_POS = 4  # 3, derivative gains, 1/s
-C_KI_POS = 7  # 3, integral gains, 1/s^3
-C_I_LIM = 10  # 3, anti-windup: |Ki * integral| <= limit, m/s^2
-C_TILT_MAX = 13  # tilt limit of the desired thrust direction, rad
-C_AZ_MIN = 14  # lowest vertical desired acceleration a_d.e3, m/s^2 (keeps thrust upward)
-C_K1 = 15  # 3, backstepping K1 (diagonal), 1/s
-C_K2 = 18  # 3, backstepping K2 (diagonal), N m s
-C_KP_ATT = 21  # 9, PD proportional gain matrix (row-major), N m
-C_KD_ATT = 30  # 9, PD derivative gain matrix (row-major), N m s
-C_WN_RATE = 39  # Eq. 38 command filter natural frequency, rad/s
-C_XI_RATE = 40  # Eq. 38 damping ratio
-C_PHI_RATE = 41  # 4, Eq. 38 exact one-step transition matrix over C_DT_ATT (row-major 2x2)
-C_WN_QUAT = 45  # Eq. 39 quaternion filter natural frequency, rad/s
-C_XI_QUAT = 46  # Eq. 39 damping ratio
-C_KP_ARM = 47  # computed-torque proportional gain, 1/s^2
-C_KD_ARM = 48  # computed-torque derivative gain, 1/s
-C_USE_JDOT = 49  # 1: keep the J_dot terms of Eq. 31/36; 0: drop them (ablation)
-C_USE_TAU_ARM_FF = 50  # 1: keep the -tau_arm feed-forward of Eq. 36; 0: drop it
-C_USE_RATE_FILTER = 51  # 1: omega_c, omega_c_dot from the Eq. 38 filter; 0: omega_c = omega_c^o, analytic omega_c_dot
-C_USE_QUAT_FILTER = 52  # 1: q_d, omega_d, omega_d_dot from the Eq. 39 filter; 0: q_d = q_d^o, omega_d = 0
-C_DT_ATT = 53  # attitude (and arm) update period, s
-C_DT_POS = 54  # position update period, s
-N_CPAR = 55
+GAINS = Layout(
+    "gains",
+    "Controller gain vector ``cpar``.",
+    [
+        Field("kind", 1, "1", "which attitude law (KIND_*)"),
+        Field("kp_pos", 3, "1/s^2", "position loop proportional gains (world x, y, z)"),
+        Field("kd_pos", 3, "1/s", "position loop derivative gains"),
+        Field("ki_pos", 3, "1/s^3", "position loop integral gains"),
+        Field("i_lim", 3, "m/s^2", "anti-windup: |Ki * integral| <= limit"),
+        Field("tilt_max", 1, "rad", "tilt limit of the desired thrust direction"),
+        Field("az_min", 1, "m/s^2", "lowest vertical desired acceleration a_d.e3 (keeps thrust upward)"),
+        Field("k1", 3, "1/s", "backstepping K1 (diagonal)"),
+        Field("k2", 3, "N m s", "backstepping K2 (diagonal)"),
+        Field("kp_att", 9, "N m", "PD proportional gain matrix (row-major)"),
+        Field("kd_att", 9, "N m s", "PD derivative gain matrix (row-major)"),
+        Field("wn_rate", 1, "rad/s", "Eq. 38 command filter natural frequency"),
+        Field("xi_rate", 1, "1", "Eq. 38 damping ratio"),
+        Field("phi_rate", 4, "mixed", "Eq. 38 exact one-step transition matrix over dt_att (row-major 2x2)"),
+        Field("wn_quat", 1, "rad/s", "Eq. 39 quaternion filter natural frequency"),
+        Field("xi_quat", 1, "1", "Eq. 39 damping ratio"),
+        # one gain for all joints: a general chain may keep them shared or make them "n_joints" wide
+        Field("kp_arm", 1, "1/s^2", "computed-torque proportional gain"),
+        Field("kd_arm", 1, "1/s", "computed-torque derivative gain"),
+        Field("use_jdot", 1, "1", "1: keep the J_dot terms of Eq. 31/36; 0: drop them (ablation)"),
+        Field("use_tau_arm_ff", 1, "1", "1: keep the -tau_arm feed-forward of Eq. 36; 0: drop it"),
+        Field("use_rate_filter", 1, "1",
+              "1: omega_c, omega_c_dot from the Eq. 38 filter; 0: omega_c = omega_c^o, analytic omega_c_dot"),
+        Field("use_quat_filter", 1, "1",
+              "1: q_d, omega_d, omega_d_dot from the Eq. 39 filter; 0: q_d = q_d^o, omega_d = 0"),
+        Field("dt_att", 1, "s", "attitude (and arm) update period"),
+        Field("dt_pos", 1, "s", "position update period"),
+    ],
+    FIXED,
+)
+C_KIND = GAINS.offset("kind")
+C_KP_POS = GAINS.offset("kp_pos")
+C_KD_POS = GAINS.offset("kd_pos")
+C_KI_POS = GAINS.offset("ki_pos")
+C_I_LIM = GAINS.offset("i_lim")
+C_TILT_MAX = GAINS.offset("tilt_max")
+C_AZ_MIN = GAINS.offset("az_min")
+C_K1 = GAINS.offset("k1")
+C_K2 = GAINS.offset("k2")
+C_KP_ATT = GAINS.offset("kp_att")
+C_KD_ATT = GAINS.offset("kd_att")
+C_WN_RATE = GAINS.offset("wn_rate")
+C_XI_RATE = GAINS.offset("xi_rate")
+C_PHI_RATE = GAINS.offset("phi_rate")
+C_WN_QUAT = GAINS.offset("wn_quat")
+C_XI_QUAT = GAINS.offset("xi_quat")
+C_KP_ARM = GAINS.offset("kp_arm")
+C_KD_ARM = GAINS.offset("kd_arm")
+C_USE_JDOT = GAINS.offset("use_jdot")
+C_USE_TAU_ARM_FF = GAINS.offset("use_tau_arm_ff")
+C_USE_RATE_FILTER = GAINS.offset("use_rate_filter")
+C_USE_QUAT_FILTER = GAINS.offset("use_quat_filter")
+C_DT_ATT = GAINS.offset("dt_att")
+C_DT_POS = GAINS.offset("dt_pos")
+N_CPAR = GAINS.size()
 
-# ---- controller state ----
-S_INT = 0  # 3, position error integral, m s
-S_WC = 3  # 3, Eq. 38 filter x1 = omega_c, rad/s
-S_WC_DOT = 6  # 3, Eq. 38 filter x2 = omega_c_dot, rad/s^2
-S_QD = 9  # 4, Eq. 39 filter quaternion q_d
-S_WD = 13  # 3, Eq. 39 filter omega_d, rad/s
-S_WD_DOT = 16  # 3, omega_d_dot at the last update, rad/s^2
-S_QD_RAW = 19  # 4, unfiltered desired attitude q_d^o from the position loop (zero-order hold)
-S_FTOT = 23  # collective thrust command from the position loop, N (zero-order hold)
-S_INIT = 24  # 0 until the first update has initialised the filters at their inputs
-S_THDD_REF = 25  # 2, the arm's reference joint acceleration at the last arm update, rad/s^2
-N_CST = 27
+CONTROLLER_STATE = Layout(
+    "controller_state",
+    "Controller state vector ``cst``: filter states and the zero-order holds between updates.",
+    [
+        Field("integral", 3, "m s", "position error integral"),
+        Field("wc", 3, "rad/s", "Eq. 38 filter x1 = omega_c"),
+        Field("wc_dot", 3, "rad/s^2", "Eq. 38 filter x2 = omega_c_dot"),
+        Field("qd", 4, "1", "Eq. 39 filter quaternion q_d"),
+        Field("wd", 3, "rad/s", "Eq. 39 filter omega_d"),
+        Field("wd_dot", 3, "rad/s^2", "omega_d_dot at the last update"),
+        Field("qd_raw", 4, "1", "unfiltered desired attitude q_d^o from the position loop (zero-order hold)"),
+        Field("f_tot", 1, "N", "collective thrust command from the position loop (zero-order hold)"),
+        Field("init", 1, "1", "0 until the first update has initialised the filters at their inputs"),
+        Field("thdd_ref", "n_joints", "rad/s^2", "the arm's reference joint acceleration at the last arm update"),
+    ],
+    FIXED,
+)
+S_INT = CONTROLLER_STATE.offset("integral")
+S_WC = CONTROLLER_STATE.offset("wc")
+S_WC_DOT = CONTROLLER_STATE.offset("wc_dot")
+S_QD = CONTROLLER_STATE.offset("qd")
+S_WD = CONTROLLER_STATE.offset("wd")
+S_WD_DOT = CONTROLLER_STATE.offset("wd_dot")
+S_QD_RAW = CONTROLLER_STATE.offset("qd_raw")
+S_FTOT = CONTROLLER_STATE.offset("f_tot")
+S_INIT = CONTROLLER_STATE.offset("init")
+S_THDD_REF = CONTROLLER_STATE.offset("thdd_ref")
+N_CST = CONTROLLER_STATE.size()

@@ -29,41 +29,39 @@ import numpy as np
 
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, to_document, to_toml
-from aeromanip.model import layout as L
 from aeromanip.model.params import build_params
+from aeromanip.sim.layout import LOG_ROW
 
 MARKER = "meta.json"
 
 
+def logged_datasets(trajectory) -> list[tuple[str, np.ndarray, str, str]]:
+    """(name, data, units, description) of every logged signal: the fields of the log row
+    (sim/layout.py LOG_ROW) that name a dataset, and those of its structured channels (the state,
+    the reference); single columns become 1-D datasets."""
+    out = []
+    for f in LOG_ROW:
+        if f.layout is not None:
+            view = trajectory.view(f.name)
+            fields = [(g, view[g.name]) for g in f.layout if g.dataset]
+        else:
+            fields = [(f, trajectory[f.name])] if f.dataset else []
+        for g, data in fields:
+            data = data[:, 0] if data.ndim == 2 and data.shape[1] == 1 else data
+            out.append((g.dataset, data.astype(g.dtype) if g.dtype else data, g.unit, g.doc))
+    return out
+
+
 def _datasets(result) -> list[tuple[str, np.ndarray, str, str]]:
-    """(name, data, units, description) of everything a run logs."""
+    """(name, data, units, description) of everything a run writes: the logged signals, and the
+    Euler angles and J_tot derived from them."""
     tr = result.trajectory
-    x = tr["x"]
-    n = int(build_params(result.cfg)[L.P_N_ROT])
-    ref = tr["ref"]
+    state = tr.view("x")
     par = build_params(result.cfg, load_attached=False)
-    J = inertia_series(np.ascontiguousarray(x[:, L.X_TH : L.X_TH + 2]), par)
+    J = inertia_series(np.ascontiguousarray(state.theta), par)
     return [
-        ("time", tr["t"], "s", "simulation time"),
-        ("position", x[:, L.X_P : L.X_P + 3], "m", "O_h, world axes"),
-        ("velocity", x[:, L.X_V : L.X_V + 3], "m/s", "O_h, world axes"),
-        ("quaternion", x[:, L.X_Q : L.X_Q + 4], "1", "attitude [eta, eps], body to world"),
-        ("euler", euler_series(np.ascontiguousarray(x[:, L.X_Q : L.X_Q + 4])), "rad", "roll, pitch, yaw (Z-Y-X)"),
-        ("rate", x[:, L.X_W : L.X_W + 3], "rad/s", "body rate, body axes"),
-        ("theta", x[:, L.X_TH : L.X_TH + 2], "rad", "joint angles"),
-        ("theta_rate", x[:, L.X_THD : L.X_THD + 2], "rad/s", "joint rates"),
-        ("rotor_thrust", x[:, L.X_F : L.X_F + n], "N", "actual rotor thrusts (after lag)"),
-        ("rotor_command", tr["f_cmd"], "N", "commanded rotor thrusts (after allocation)"),
-        ("joint_torque", tr["tau_j"], "N m", "commanded joint torques"),
-        ("desired_quaternion", tr["q_d"], "1", "desired attitude tracked by the attitude law"),
-        ("position_reference", ref[:, 0:3], "m", "reference for O_h, world axes"),
-        ("velocity_reference", ref[:, 3:6], "m/s", "feed-forward velocity"),
-        ("acceleration_reference", ref[:, 6:9], "m/s^2", "feed-forward acceleration"),
-        ("yaw_reference", ref[:, 9], "rad", "desired yaw"),
-        ("end_effector", tr["ee"], "m", "end effector, world axes"),
-        ("grasped", tr["grasped"].astype(np.int8), "1", "1 once the gripper has closed on the object"),
-        ("wind", tr["wind"], "m/s", "air velocity, world axes"),
-        ("allocation_flags", tr["alloc_flags"].astype(np.int16), "1", "given up: 1 collective, 2 roll/pitch, 4 yaw"),
+        *logged_datasets(tr),
+        ("euler", euler_series(np.ascontiguousarray(state.q)), "rad", "roll, pitch, yaw (Z-Y-X)"),
         ("J_tot", J, "kg m^2", "inertia about O_h, body axes, without the load (Eq. 11-12 corrected)"),
     ]
 

@@ -25,6 +25,7 @@ from aeromanip.runner import resolve
 from aeromanip.scenarios.loader import plan
 from aeromanip.sim import loop as S
 from aeromanip.sim.integrator import make_rk4_buffer
+from aeromanip.sim.layout import METRICS
 from aeromanip.sim.plants import PLANTS
 from aeromanip.sim.run import closed_loop, settings_vector
 
@@ -92,7 +93,7 @@ def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, par
     n_runs = inputs.n_runs
     nx = inputs.X.shape[1]
     n = int(inputs.PAR[0, P_N_ROT])
-    metrics = np.zeros((n_runs, S.N_METRICS))
+    metrics = METRICS.zeros(n_runs)
     log = np.full((n_runs, log_rows, S.log_width(nx, n)), np.nan)
     work = np.zeros((n_runs, S.work_size(n, nx)))
     kb = make_rk4_buffer(nx)

@@ -13,7 +13,7 @@ One call runs a whole trajectory inside numba, without Python per step:
 * the grasp event: from the end of the reach motion for ``grasp_window`` seconds, the first step
   at which the end effector is within the tolerance of the object closes the gripper, once; the
   load then joins the plant (mass, CoM, inertia) and, if ``knows_load``, the controller's model;
-* every ``log_every`` steps a row of the log (``log_layout``) is written;
+* every ``log_every`` steps a row of the log (``sim.layout.LOG_ROW``) is written;
 * metrics are accumulated on the fly (``M_*``), so batch runs need no log at all;
 * divergence (non-finite state, tilt beyond a limit, O_h leaving a box) stops the run with its
   cause and step.
@@ -29,10 +29,10 @@ from aeromanip._jit import block, entry, kernel
 from aeromanip.control.controller import arm_update, attitude_update, position_update
 from aeromanip.control.layout import C_DT_ATT, C_DT_POS, C_USE_QUAT_FILTER, S_QD, S_QD_RAW
 from aeromanip.model.arm import arm_positions, arm_trig
-from aeromanip.model.layout import P_M_LOAD, P_N_ROT, X_P, X_Q, X_TH, X_THD, X_V, X_W
-from aeromanip.model.paper_plant import D_WIND
+from aeromanip.model.layout import D_WIND, P_M_LOAD, P_N_ROT, X_F, X_P, X_Q, X_TH, X_THD, X_V, X_W
 from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step
+from aeromanip.sim.layout import LOG_ROW, METRICS, N_REF, R_POSITION, SENSOR_NOISE, SETTINGS, WORK
 from aeromanip.sim.references import position_reference
 from aeromanip.sim.rng import normal, normal_pair
 
@@ -50,90 +50,111 @@ STATUS_TEXT = {
     STATUS_BOX: "position left the box |p| <= simulation.box",
 }
 
-# ---- run settings vector ``sv`` ----
-SV_DT = 0
-SV_N_STEPS = 1
-SV_LOG_EVERY = 2
-SV_MODE = 3
-SV_TILT_LIMIT = 4  # rad
-SV_BOX = 5  # m
-SV_OBJECT = 6  # 3, object position, world, m
-SV_OBJECT_ON = 9  # 1 if the scenario has an object to grasp
-SV_GRASP_TOL = 10  # m
-SV_REACH_END = 11  # s, end of the reach motion
-SV_GRASP_WINDOW = 12  # s, how long after the reach end the gripper may still close
-SV_M_LOAD = 13  # kg
-SV_KNOWS_LOAD = 14  # 1: the controller's model gets the load at the grasp
-SV_NOISE = 15  # 6 sigmas: position m, velocity m/s, attitude rad, gyro rad/s, encoder rad, encoder rate rad/s
-SV_WIND = 21  # 3, mean wind, world, m/s
-SV_GUST_SIGMA = 24  # m/s
-SV_GUST_TAU = 25  # s
-SV_SEED = 26
-# derived once per run by sim.run.settings_vector (so the per-step code does not recompute them)
-SV_GUST_A = 27  # exp(-dt / tau): one-step decay of the gusts
-SV_GUST_B = 28  # sigma sqrt(1 - a^2): one-step innovation of the gusts, m/s
-SV_REACH_STEP = 29  # first step at or after the reach end
-SV_GRASP_LAST_STEP = 30  # last step at which the gripper may close
-SV_M_LOAD_BELIEF = 31  # kg, the load mass the controller's model takes at the grasp (if it knows of it)
-SV_COS_TILT_LIMIT = 32  # cos(SV_TILT_LIMIT), derived: the per-step check compares cosines, not angles
-N_SV = 33
+# ---- the arrays, declared in sim/layout.py: their index constants ----
+SV_DT = SETTINGS.offset("dt")
+SV_N_STEPS = SETTINGS.offset("n_steps")
+SV_LOG_EVERY = SETTINGS.offset("log_every")
+SV_MODE = SETTINGS.offset("mode")
+SV_TILT_LIMIT = SETTINGS.offset("tilt_limit")
+SV_BOX = SETTINGS.offset("box")
+SV_OBJECT = SETTINGS.offset("object")
+SV_OBJECT_ON = SETTINGS.offset("object_on")
+SV_GRASP_TOL = SETTINGS.offset("grasp_tol")
+SV_REACH_END = SETTINGS.offset("reach_end")
+SV_GRASP_WINDOW = SETTINGS.offset("grasp_window")
+SV_M_LOAD = SETTINGS.offset("m_load")
+SV_KNOWS_LOAD = SETTINGS.offset("knows_load")
+SV_NOISE = SETTINGS.offset("noise")
+SV_WIND = SETTINGS.offset("wind")
+SV_GUST_SIGMA = SETTINGS.offset("gust_sigma")
+SV_GUST_TAU = SETTINGS.offset("gust_tau")
+SV_SEED = SETTINGS.offset("seed")
+SV_GUST_A = SETTINGS.offset("gust_a")
+SV_GUST_B = SETTINGS.offset("gust_b")
+SV_REACH_STEP = SETTINGS.offset("reach_step")
+SV_GRASP_LAST_STEP = SETTINGS.offset("grasp_last_step")
+SV_M_LOAD_BELIEF = SETTINGS.offset("m_load_belief")
+SV_COS_TILT_LIMIT = SETTINGS.offset("cos_tilt_limit")
+N_SV = SETTINGS.size()
 
-# ---- metrics vector ----
-M_STATUS = 0
-M_STATUS_STEP = 1
-M_GRASPED = 2
-M_GRASP_TIME = 3  # s, NaN if never
-M_EE_ERROR = 4  # m, end effector to object at the end of the reach (NaN before)
-M_MIN_EE_DIST = 5  # m, closest approach over the run
-M_MAX_TILT = 6  # rad
-M_SUM_SQ_POS_ERR = 7  # m^2, sum over steps of |p - p_ref|^2
-M_N_POS_ERR = 8
-M_MAX_POS_ERR = 9  # m
-M_MAX_THRUST = 10  # N, largest commanded rotor thrust
-M_N_SAT = 11  # attitude updates at which the allocation gave something up
-M_N_ATT = 12  # attitude updates
-M_MAX_THRUST_ACT = 13  # N, largest actual rotor thrust
-N_METRICS = 14
+# within the settings' noise field
+SN_POSITION = SENSOR_NOISE.offset("position")
+SN_VELOCITY = SENSOR_NOISE.offset("velocity")
+SN_ATTITUDE = SENSOR_NOISE.offset("attitude")
+SN_GYRO = SENSOR_NOISE.offset("gyro")
+SN_ENCODER = SENSOR_NOISE.offset("encoder")
+SN_ENCODER_RATE = SENSOR_NOISE.offset("encoder_rate")
+
+M_STATUS = METRICS.offset("status")
+M_STATUS_STEP = METRICS.offset("status_step")
+M_GRASPED = METRICS.offset("grasped")
+M_GRASP_TIME = METRICS.offset("grasp_time")
+M_EE_ERROR = METRICS.offset("ee_error")
+M_MIN_EE_DIST = METRICS.offset("min_ee_dist")
+M_MAX_TILT = METRICS.offset("max_tilt")
+M_SUM_SQ_POS_ERR = METRICS.offset("sum_sq_pos_err")
+M_N_POS_ERR = METRICS.offset("n_pos_err")
+M_MAX_POS_ERR = METRICS.offset("max_pos_err")
+M_MAX_THRUST = METRICS.offset("max_thrust")
+M_N_SAT = METRICS.offset("n_sat")
+M_N_ATT = METRICS.offset("n_att")
+M_MAX_THRUST_ACT = METRICS.offset("max_thrust_act")
+N_METRICS = METRICS.size()
+
+# log row: t and x at constant offsets; every channel after x at nx + its constant, and after
+# f_cmd at nx + n_rotors + its constant (LOG_ROW.after; checked by tests/test_layouts.py)
+LOG_T = LOG_ROW.offset("t")
+LOG_X = LOG_ROW.offset("x")
+LOG_F_CMD = LOG_ROW.base_offset("f_cmd")
+LOG_TAU_J = LOG_ROW.base_offset("tau_j")
+LOG_Q_D = LOG_ROW.base_offset("q_d")
+LOG_REF = LOG_ROW.base_offset("ref")
+LOG_ALLOC_FLAGS = LOG_ROW.base_offset("alloc_flags")
+LOG_GRASPED = LOG_ROW.base_offset("grasped")
+LOG_EE = LOG_ROW.base_offset("ee")
+LOG_WIND = LOG_ROW.base_offset("wind")
+N_JOINT_TORQUES = LOG_ROW.width("tau_j")
+N_Q_D = LOG_ROW.width("q_d")
+N_EE = LOG_ROW.width("ee")
+N_WIND = LOG_ROW.width("wind")
+
+W_REF = WORK.offset("ref")
+W_WRENCH = WORK.offset("wrench")
+W_TAU_J = WORK.offset("tau_j")
+W_F_CMD = WORK.offset("f_cmd")
+W_TMP = WORK.offset("tmp")
+W_Y = WORK.offset("y")
+W_ALLOC_FLAGS = WORK.offset("alloc_flags")
+W_MIN_COS_TILT = WORK.offset("min_cos_tilt")
+N_WRENCH = WORK.width("wrench")
+N_TMP = WORK.width("tmp")
+N_WORK = WORK.size()
 
 # noise streams
 _ST_NOISE = 0  # 16 channels from here
 _ST_GUST = 32  # 3 axes
 
 
-_N_TMP = 2 * 12 + 72  # controller scratch: allocation (2 n_rot <= 24) and the full model (WS_FULL = 72)
-
-
 def work_size(n_rot: int, nx: int) -> int:
-    """Length of the scratch array :func:`simulate` needs (the last two slots hold the allocation
-    flags between attitude updates and the smallest cos(tilt) so far)."""
-    return 16 + n_rot + _N_TMP + nx + 2
+    """Length of the scratch array :func:`simulate` needs (one length for every vehicle: the
+    scratch has room for MAX_ROTORS rotors)."""
+    if n_rot > WORK.width("f_cmd") or nx > WORK.width("y"):
+        raise ValueError(f"work_size: {n_rot} rotors / state of {nx} exceed the scratch's room")
+    return N_WORK
 
 
 def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
     """Column slices of a log row for a state of length ``nx`` and ``n_rot`` rotors."""
-    o = {"t": slice(0, 1), "x": slice(1, 1 + nx)}
-    c = 1 + nx
-    for name, width in LOG_CHANNELS(n_rot):
-        o[name] = slice(c, c + width)
-        c += width
-    return o
+    return LOG_ROW.slices(nx=nx, n_rotors=n_rot)
 
 
 def LOG_CHANNELS(n_rot: int) -> tuple[tuple[str, int], ...]:
-    return (
-        ("f_cmd", n_rot),
-        ("tau_j", 2),
-        ("q_d", 4),
-        ("ref", 10),
-        ("alloc_flags", 1),
-        ("grasped", 1),
-        ("ee", 3),
-        ("wind", 3),
-    )
+    """The log channels after ``t`` and ``x``, as (name, width)."""
+    return tuple((f.name, LOG_ROW.width(f.name, n_rotors=n_rot)) for f in LOG_ROW if f.name not in ("t", "x"))
 
 
 def log_width(nx: int, n_rot: int) -> int:
-    return 1 + nx + sum(w for _, w in LOG_CHANNELS(n_rot))
+    return LOG_ROW.size(nx=nx, n_rotors=n_rot)
 
 
 @kernel
@@ -153,12 +174,12 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
     (rate_1, rate_2), a being the small attitude error. Without noise nothing is drawn."""
     for i in range(x.shape[0]):
         y[i] = x[i]
-    sp = sv[SV_NOISE]
-    sv_ = sv[SV_NOISE + 1]
-    sa = sv[SV_NOISE + 2]
-    sg = sv[SV_NOISE + 3]
-    se = sv[SV_NOISE + 4]
-    ser = sv[SV_NOISE + 5]
+    sp = sv[SV_NOISE + SN_POSITION]
+    sv_ = sv[SV_NOISE + SN_VELOCITY]
+    sa = sv[SV_NOISE + SN_ATTITUDE]
+    sg = sv[SV_NOISE + SN_GYRO]
+    se = sv[SV_NOISE + SN_ENCODER]
+    ser = sv[SV_NOISE + SN_ENCODER_RATE]
     if sp == 0.0 and sv_ == 0.0 and sa == 0.0 and sg == 0.0 and se == 0.0 and ser == 0.0:
         return
     seed = int(sv[SV_SEED])
@@ -193,26 +214,27 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
 @kernel
 def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, grasped) -> None:
     nx = x.shape[0]
-    row[0] = t
+    row[LOG_T] = t
     for i in range(nx):
-        row[1 + i] = x[i]
-    c = 1 + nx
+        row[LOG_X + i] = x[i]
+    c = nx  # f_cmd comes after the state
     for i in range(n):
-        row[c + i] = f_cmd[i]
-    c += n
-    row[c] = tau_j[0]
-    row[c + 1] = tau_j[1]
+        row[c + LOG_F_CMD + i] = f_cmd[i]
+    c += n  # the channels after it come after the rotor commands too
+    for i in range(N_JOINT_TORQUES):
+        row[c + LOG_TAU_J + i] = tau_j[i]
     src = S_QD if cpar[C_USE_QUAT_FILTER] != 0.0 else S_QD_RAW
-    for i in range(4):
-        row[c + 2 + i] = cst[src + i]
-    for i in range(10):
-        row[c + 6 + i] = ref[i]
-    row[c + 16] = flags
-    row[c + 17] = 1.0 if grasped else 0.0
+    for i in range(N_Q_D):
+        row[c + LOG_Q_D + i] = cst[src + i]
+    for i in range(N_REF):
+        row[c + LOG_REF + i] = ref[i]
+    row[c + LOG_ALLOC_FLAGS] = flags
+    row[c + LOG_GRASPED] = 1.0 if grasped else 0.0
     ee = end_effector_world(x, par)
-    for i in range(3):
-        row[c + 18 + i] = ee[i]
-        row[c + 21 + i] = dist[D_WIND + i]
+    for i in range(N_EE):
+        row[c + LOG_EE + i] = ee[i]
+    for i in range(N_WIND):
+        row[c + LOG_WIND + i] = dist[D_WIND + i]
 
 
 @block
@@ -228,7 +250,7 @@ def start(x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray, 
         dist[D_WIND + i] = sv[SV_WIND + i] + sv[SV_GUST_SIGMA] * normal(seed, _ST_GUST + i, 0)
     for i in range(work.shape[0]):
         work[i] = 0.0
-    work[work.shape[0] - 1] = 2.0  # smallest cos(tilt) so far: above any cosine
+    work[W_MIN_COS_TILT] = 2.0  # smallest cos(tilt) so far: above any cosine
 
 
 @block
@@ -259,13 +281,12 @@ def tick_control(
     mode = int(sv[SV_MODE])
     n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
     n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
-    ref = work[0:10]
-    wrench = work[10:14]
-    tau_j = work[14:16]
-    f_cmd = work[16 : 16 + n]
-    tmp = work[16 + n : 16 + n + _N_TMP]
-    y = work[16 + n + _N_TMP : 16 + n + _N_TMP + nx]
-    i_flags = 16 + n + _N_TMP + nx
+    ref = work[W_REF : W_REF + N_REF]
+    wrench = work[W_WRENCH : W_WRENCH + N_WRENCH]
+    tau_j = work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
+    f_cmd = work[W_F_CMD : W_F_CMD + n]
+    tmp = work[W_TMP : W_TMP + N_TMP]
+    y = work[W_Y : W_Y + nx]
     grasp_now = False
     # events: the gripper, checked on the state at this instant
     if sv[SV_OBJECT_ON] != 0.0:
@@ -295,7 +316,7 @@ def tick_control(
         tau_j[0] = a
         tau_j[1] = b
         flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
-        work[i_flags] = flags
+        work[W_ALLOC_FLAGS] = flags
         metrics[M_N_ATT] += 1.0
         if flags != 0:
             metrics[M_N_SAT] += 1.0
@@ -303,22 +324,25 @@ def tick_control(
             metrics[M_MAX_THRUST] = max(metrics[M_MAX_THRUST], f_cmd[i])
     # metrics and log on the true state
     for i in range(n):
-        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[nx - n + i])
+        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[X_F + i])
     # the largest tilt is the smallest cos(tilt): the arccosine only when a new extreme comes
     c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
-    i_minc = work.shape[0] - 1
-    if c_tilt < work[i_minc]:
-        work[i_minc] = c_tilt
+    if c_tilt < work[W_MIN_COS_TILT]:
+        work[W_MIN_COS_TILT] = c_tilt
         metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
     if mode == MODE_POSITION:
-        e2 = (x[X_P] - ref[0]) ** 2 + (x[X_P + 1] - ref[1]) ** 2 + (x[X_P + 2] - ref[2]) ** 2
+        e2 = (
+            (x[X_P] - ref[R_POSITION]) ** 2
+            + (x[X_P + 1] - ref[R_POSITION + 1]) ** 2
+            + (x[X_P + 2] - ref[R_POSITION + 2]) ** 2
+        )
         metrics[M_SUM_SQ_POS_ERR] += e2
         metrics[M_N_POS_ERR] += 1.0
         metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
     log_every = int(sv[SV_LOG_EVERY])
     if log.shape[0] > 0 and k % log_every == 0:
         _write_log_row(
-            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[i_flags], par, dist, n,
+            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[W_ALLOC_FLAGS], par, dist, n,
             metrics[M_GRASPED] != 0.0,
         )
     return grasp_now
@@ -363,7 +387,7 @@ def finish(metrics: np.ndarray, n_steps: int) -> None:
 def f_cmd_view(work: np.ndarray, n_rot: int) -> tuple[np.ndarray, np.ndarray]:
     """The rotor commands and joint torques the controllers hold in ``work`` (for a plant
     stepped from Python)."""
-    return work[16 : 16 + n_rot], work[14:16]
+    return work[W_F_CMD : W_F_CMD + n_rot], work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
 
 
 @entry
@@ -398,8 +422,8 @@ def simulate(
     n = int(par[P_N_ROT])
     n_steps = int(sv[SV_N_STEPS])
     start(x, sv, dist, metrics, work)
-    f_cmd = work[16 : 16 + n]
-    tau_j = work[14:16]
+    f_cmd = work[W_F_CMD : W_F_CMD + n]
+    tau_j = work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
     for k in range(n_steps + 1):
         tick_control(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
         if k == n_steps:

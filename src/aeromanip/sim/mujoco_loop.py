@@ -14,6 +14,7 @@ import numpy as np
 
 from aeromanip.model.layout import P_N_ROT
 from aeromanip.sim import loop as S
+from aeromanip.sim.layout import SETTINGS
 
 
 def simulate_mujoco(setup, sv: np.ndarray, ref_t, ref_wp, arm_t, arm_wp, log: np.ndarray, metrics: np.ndarray):
@@ -25,7 +26,8 @@ def simulate_mujoco(setup, sv: np.ndarray, ref_t, ref_wp, arm_t, arm_wp, log: np
         from aeromanip.config.loader import ConfigError
 
         raise ConfigError(f"plant 'mujoco': the mujoco package is not installed ({exc.msg})") from None
-    obj = sv[S.SV_OBJECT : S.SV_OBJECT + 3].copy() if sv[S.SV_OBJECT_ON] != 0.0 else None
+    settings = SETTINGS.view(sv)
+    obj = settings.object.copy() if sv[S.SV_OBJECT_ON] != 0.0 else None
     plant = MujocoPlant(setup.cfg, load_attached=setup.cfg.load.attached, object_pos=obj)
     par = plant.par.copy()  # kinematics for the events; the load joins it at the grasp
     mpar = setup.mpar.copy()

@@ -9,12 +9,12 @@ import numpy as np
 from aeromanip.config.schema import Config
 from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
-from aeromanip.control.layout import S_FTOT, S_QD_RAW
-from aeromanip.model.layout import P_N_ROT
-from aeromanip.model.paper_plant import N_DIST
+from aeromanip.control.layout import CONTROLLER_STATE
+from aeromanip.model.layout import DISTURBANCE, P_N_ROT
 from aeromanip.model.params import build_params, initial_state
 from aeromanip.sim import loop as S
 from aeromanip.sim.integrator import make_rk4_buffer
+from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS
 from aeromanip.sim.plants import PLANTS
 
 
@@ -48,6 +48,19 @@ class Trajectory:
         out = self.log[:, s]
         return out[:, 0] if s.stop - s.start == 1 else out
 
+    @property
+    def n_rotors(self) -> int:
+        s = self.columns["f_cmd"]
+        return s.stop - s.start
+
+    def view(self, name: str):
+        """Named fields of a structured channel: ``view("x").q`` (attitude), ``view("ref").yaw``."""
+        inner = LOG_ROW[name].layout
+        if inner is None:
+            raise KeyError(f"log channel '{name}' has no fields of its own")
+        sizes = {"n_rotors": self.n_rotors}
+        return inner.view(self.log[:, self.columns[name]], **{k: sizes[k] for k in inner.runtime_sizes})
+
 
 @dataclass
 class ClosedLoop:
@@ -59,7 +72,7 @@ class ClosedLoop:
     cpar: np.ndarray
     cst: np.ndarray
     x0: np.ndarray
-    dist: np.ndarray = field(default_factory=lambda: np.zeros(N_DIST))
+    dist: np.ndarray = field(default_factory=DISTURBANCE.zeros)
 
 
 def closed_loop(cfg: Config, controller: str | None = None) -> ClosedLoop:
@@ -71,8 +84,9 @@ def closed_loop(cfg: Config, controller: str | None = None) -> ClosedLoop:
 
 def hold_attitude(setup: ClosedLoop, q_d: np.ndarray, f_tot: float) -> None:
     """Preset the desired attitude and collective thrust for ``mode="attitude"`` runs."""
-    setup.cst[S_QD_RAW : S_QD_RAW + 4] = q_d
-    setup.cst[S_FTOT] = f_tot
+    cst = CONTROLLER_STATE.view(setup.cst)
+    cst.qd_raw = q_d
+    cst.f_tot = f_tot
 
 
 def settings_vector(
@@ -95,43 +109,43 @@ def settings_vector(
     controller's config where it differs from the plant's (load mass, ``control.knows_load``)."""
     belief = cfg if belief is None else belief
     s = cfg.simulation
-    sv = np.zeros(S.N_SV)
-    sv[S.SV_DT] = s.dt
-    sv[S.SV_N_STEPS] = int(round(duration / s.dt))
-    sv[S.SV_LOG_EVERY] = log_every if log_every is not None else max(1, round(1.0 / (s.log_rate * s.dt)))
-    sv[S.SV_MODE] = S.MODE_POSITION if mode == "position" else S.MODE_ATTITUDE
-    sv[S.SV_TILT_LIMIT] = np.radians(s.tilt_limit_deg) if tilt_limit is None else tilt_limit
-    sv[S.SV_COS_TILT_LIMIT] = np.cos(min(sv[S.SV_TILT_LIMIT], np.pi)) if sv[S.SV_TILT_LIMIT] < np.pi else -2.0
-    sv[S.SV_BOX] = s.box if box is None else box
+    sv = SETTINGS.zeros()
+    v = SETTINGS.view(sv)
+    v.dt = s.dt
+    v.n_steps = int(round(duration / s.dt))
+    v.log_every = log_every if log_every is not None else max(1, round(1.0 / (s.log_rate * s.dt)))
+    v.mode = S.MODE_POSITION if mode == "position" else S.MODE_ATTITUDE
+    v.tilt_limit = np.radians(s.tilt_limit_deg) if tilt_limit is None else tilt_limit
+    v.cos_tilt_limit = np.cos(min(sv[S.SV_TILT_LIMIT], np.pi)) if sv[S.SV_TILT_LIMIT] < np.pi else -2.0
+    v.box = s.box if box is None else box
     if obj is not None:
-        sv[S.SV_OBJECT : S.SV_OBJECT + 3] = obj
-        sv[S.SV_OBJECT_ON] = 1.0
-    sv[S.SV_GRASP_TOL] = grasp_tolerance
-    sv[S.SV_REACH_END] = min(reach_end, 1e12)
-    sv[S.SV_GRASP_WINDOW] = grasp_window
-    sv[S.SV_M_LOAD] = cfg.load.mass
-    sv[S.SV_M_LOAD_BELIEF] = belief.load.mass
-    sv[S.SV_KNOWS_LOAD] = belief.control.knows_load
+        v.object = obj
+        v.object_on = 1.0
+    v.grasp_tol = grasp_tolerance
+    v.reach_end = min(reach_end, 1e12)
+    v.grasp_window = grasp_window
+    v.m_load = cfg.load.mass
+    v.m_load_belief = belief.load.mass
+    v.knows_load = belief.control.knows_load
     if with_noise:
         n = cfg.sensors
-        sv[S.SV_NOISE : S.SV_NOISE + 6] = (
-            n.position,
-            n.velocity,
-            np.radians(n.attitude_deg),
-            n.gyro,
-            np.radians(n.encoder_deg),
-            np.radians(n.encoder_rate_deg),
-        )
+        noise = SENSOR_NOISE.view(v.noise)
+        noise.position = n.position
+        noise.velocity = n.velocity
+        noise.attitude = np.radians(n.attitude_deg)
+        noise.gyro = n.gyro
+        noise.encoder = np.radians(n.encoder_deg)
+        noise.encoder_rate = np.radians(n.encoder_rate_deg)
     if with_wind:
-        sv[S.SV_WIND : S.SV_WIND + 3] = cfg.wind.mean
-        sv[S.SV_GUST_SIGMA] = cfg.wind.gust_sigma
-    sv[S.SV_GUST_TAU] = cfg.wind.gust_time_constant
-    sv[S.SV_SEED] = s.seed if seed is None else seed
+        v.wind = cfg.wind.mean
+        v.gust_sigma = cfg.wind.gust_sigma
+    v.gust_tau = cfg.wind.gust_time_constant
+    v.seed = s.seed if seed is None else seed
     a = np.exp(-s.dt / cfg.wind.gust_time_constant)
-    sv[S.SV_GUST_A] = a
-    sv[S.SV_GUST_B] = sv[S.SV_GUST_SIGMA] * np.sqrt(1.0 - a * a)
-    sv[S.SV_REACH_STEP] = np.ceil(sv[S.SV_REACH_END] / s.dt - 1e-9)
-    sv[S.SV_GRASP_LAST_STEP] = np.floor((sv[S.SV_REACH_END] + grasp_window) / s.dt + 1e-9)
+    v.gust_a = a
+    v.gust_b = sv[S.SV_GUST_SIGMA] * np.sqrt(1.0 - a * a)
+    v.reach_step = np.ceil(sv[S.SV_REACH_END] / s.dt - 1e-9)
+    v.grasp_last_step = np.floor((sv[S.SV_REACH_END] + grasp_window) / s.dt + 1e-9)
     return sv
 
 
@@ -153,7 +167,7 @@ def simulate_settings(
     log_every = int(sv[S.SV_LOG_EVERY])
     rows = n_steps // log_every + 1 if with_log else 0
     log = np.full((rows, S.log_width(x.size, n)), np.nan)
-    metrics = np.zeros(S.N_METRICS)
+    metrics = METRICS.zeros()
     if plant == "mujoco":
         from aeromanip.sim.mujoco_loop import simulate_mujoco
 

@@ -1,0 +1,141 @@
+"""Memory layout of the simulation loop: settings, metrics, reference, log row and scratch.
+
+Declared once (:class:`~aeromanip.layout.Layout`); :mod:`aeromanip.sim.loop` derives its
+``SV_*``, ``M_*``, ``LOG_*`` and ``W_*`` constants from these (the ``R_*`` of the reference
+are here, since the controllers, which the loop imports, use them too), io/results.py the HDF5
+datasets of a run, docs/layouts.md its tables.
+"""
+
+from __future__ import annotations
+
+from aeromanip.layout import Field, Layout
+from aeromanip.model.full_plant import WS_FULL
+from aeromanip.model.layout import FIXED, N_RIGID, STATE
+
+SENSOR_NOISE = Layout(
+    "sensor_noise",
+    "Standard deviations of the sensor noise (the settings' ``noise`` field).",
+    [
+        Field("position", 1, "m", "position"),
+        Field("velocity", 1, "m/s", "velocity"),
+        Field("attitude", 1, "rad", "attitude, as a small random rotation"),
+        Field("gyro", 1, "rad/s", "body rate"),
+        Field("encoder", 1, "rad", "joint angles"),
+        Field("encoder_rate", 1, "rad/s", "joint rates"),
+    ],
+)
+
+SETTINGS = Layout(
+    "settings",
+    "Run settings vector ``sv`` (filled by sim.run.settings_vector).",
+    [
+        Field("dt", 1, "s", "physics step"),
+        Field("n_steps", 1, "1", "steps to run"),
+        Field("log_every", 1, "1", "a log row every this many steps"),
+        Field("mode", 1, "1", "MODE_POSITION or MODE_ATTITUDE"),
+        Field("tilt_limit", 1, "rad", "divergence: tilt beyond this"),
+        Field("box", 1, "m", "divergence: |p| beyond this on any axis"),
+        Field("object", 3, "m", "object position, world axes"),
+        Field("object_on", 1, "1", "1 if the scenario has an object to grasp"),
+        Field("grasp_tol", 1, "m", "the gripper closes within this distance of the object"),
+        Field("reach_end", 1, "s", "end of the reach motion"),
+        Field("grasp_window", 1, "s", "how long after the reach end the gripper may still close"),
+        Field("m_load", 1, "kg", "load mass"),
+        Field("knows_load", 1, "1", "1: the controller's model gets the load at the grasp"),
+        Field("noise", SENSOR_NOISE.size(), "mixed", "sensor noise sigmas", layout=SENSOR_NOISE),
+        Field("wind", 3, "m/s", "mean wind, world axes"),
+        Field("gust_sigma", 1, "m/s", "gust standard deviation per axis"),
+        Field("gust_tau", 1, "s", "gust time constant"),
+        Field("seed", 1, "1", "seed of the noise and gust streams"),
+        # derived once per run, so that the per-step code does not recompute them
+        Field("gust_a", 1, "1", "exp(-dt / tau): one-step decay of the gusts"),
+        Field("gust_b", 1, "m/s", "sigma sqrt(1 - a^2): one-step innovation of the gusts"),
+        Field("reach_step", 1, "1", "first step at or after the reach end"),
+        Field("grasp_last_step", 1, "1", "last step at which the gripper may close"),
+        Field("m_load_belief", 1, "kg", "the load mass the controller's model takes at the grasp"),
+        Field("cos_tilt_limit", 1, "1", "cos(tilt_limit): the per-step check compares cosines"),
+    ],
+)
+
+METRICS = Layout(
+    "metrics",
+    "Metrics vector, accumulated on the fly by the loop (analysis.metrics names them).",
+    [
+        Field("status", 1, "1", "STATUS_OK or the divergence cause"),
+        Field("status_step", 1, "1", "step of the divergence (n_steps if none)"),
+        Field("grasped", 1, "1", "1 once the gripper has closed"),
+        Field("grasp_time", 1, "s", "time of the grasp, NaN if never"),
+        Field("ee_error", 1, "m", "end effector to object at the end of the reach (NaN before)"),
+        Field("min_ee_dist", 1, "m", "closest approach over the run"),
+        Field("max_tilt", 1, "rad", "largest tilt"),
+        Field("sum_sq_pos_err", 1, "m^2", "sum over steps of |p - p_ref|^2"),
+        Field("n_pos_err", 1, "1", "steps in that sum"),
+        Field("max_pos_err", 1, "m", "largest |p - p_ref|"),
+        Field("max_thrust", 1, "N", "largest commanded rotor thrust"),
+        Field("n_sat", 1, "1", "attitude updates at which the allocation gave something up"),
+        Field("n_att", 1, "1", "attitude updates"),
+        Field("max_thrust_act", 1, "N", "largest actual rotor thrust"),
+    ],
+)
+
+REFERENCE = Layout(
+    "reference",
+    "Position loop reference ``ref`` (sim.references.position_reference fills it).",
+    [
+        Field("position", 3, "m", "reference for O_h, world axes", dataset="position_reference"),
+        Field("velocity", 3, "m/s", "feed-forward velocity", dataset="velocity_reference"),
+        Field("acceleration", 3, "m/s^2", "feed-forward acceleration", dataset="acceleration_reference"),
+        Field("yaw", 1, "rad", "desired yaw", dataset="yaw_reference"),
+    ],
+)
+
+# the controllers and the loop index the reference with these (references.py still types its own)
+R_POSITION = REFERENCE.offset("position")
+R_VELOCITY = REFERENCE.offset("velocity")
+R_ACCELERATION = REFERENCE.offset("acceleration")
+R_YAW = REFERENCE.offset("yaw")
+N_REF = REFERENCE.size()
+
+# The log keeps its column order (campaign trajectory files store rows with a column map), so
+# its run-time widths come early: the compiled writer offsets the channels after them by
+# ``nx + n_rotors`` (LOG_ROW.after says which sizes precede each field; tests check it).
+LOG_ROW = Layout(
+    "log_row",
+    "One row of a run's log, every ``log_every`` steps (``nx``: state length).",
+    [
+        Field("t", 1, "s", "simulation time", dataset="time"),
+        Field("x", "nx", "mixed", "true state", layout=STATE),
+        Field("f_cmd", "n_rotors", "N", "commanded rotor thrusts (after allocation)", dataset="rotor_command"),
+        Field("tau_j", "n_joints", "N m", "commanded joint torques", dataset="joint_torque"),
+        Field("q_d", 4, "1", "desired attitude tracked by the attitude law", dataset="desired_quaternion"),
+        Field("ref", REFERENCE.size(), "mixed", "position loop reference", layout=REFERENCE),
+        Field("alloc_flags", 1, "1", "given up: 1 collective, 2 roll/pitch, 4 yaw", dataset="allocation_flags",
+              dtype="int16"),
+        Field("grasped", 1, "1", "1 once the gripper has closed on the object", dataset="grasped", dtype="int8"),
+        Field("ee", 3, "m", "end effector, world axes", dataset="end_effector"),
+        Field("wind", 3, "m/s", "air velocity, world axes", dataset="wind"),
+    ],
+    FIXED,
+)
+
+# Scratch of the compiled loop. The rotor commands and the measurement get room for the largest
+# vehicle (MAX_ROTORS), so that every offset is a compile-time constant and the scratch has one
+# length for every vehicle.
+WORK = Layout(
+    "work",
+    "Scratch ``work`` of the compiled loop (zeroed at the start of a run).",
+    [
+        Field("ref", REFERENCE.size(), "mixed", "position loop reference at the last position update",
+              layout=REFERENCE),
+        Field("wrench", 4, "N, N m", "[f_tot, tau] handed to the allocation"),
+        Field("tau_j", "n_joints", "N m", "joint torque commands (held between arm updates)"),
+        Field("f_cmd", "MAX_ROTORS", "N", "rotor thrust commands (first n_rot used, held between updates)"),
+        Field("tmp", "2*MAX_ROTORS + WS_FULL", "mixed", "controller scratch: allocation (2 n_rot) and the full model"),
+        Field("y", "N_RIGID + MAX_ROTORS", "mixed", "measurement: the state plus sensor noise (first nx used)"),
+        Field("alloc_flags", 1, "1", "allocation flags of the last attitude update"),
+        Field("min_cos_tilt", 1, "1", "smallest cos(tilt) so far (starts at 2, above any cosine)"),
+    ],
+    {**FIXED, "WS_FULL": WS_FULL, "N_RIGID": N_RIGID},
+)
+
+LAYOUTS = (SETTINGS, SENSOR_NOISE, METRICS, REFERENCE, LOG_ROW, WORK)
