@@ -1,0 +1,95 @@
+"""One function that assembles a run: the plan, the closed loop's arrays and the run settings.
+
+``aeromanip run``, the batch engine and every campaign run go through :func:`assemble_run`, so a
+run is built the same way wherever it runs. The plant and the controller may see different
+vehicles and different scenarios (model mismatch, a perception error): the controller builds its
+model (``mpar``), gains, plan (references, reach pose) and expected load from ``controller_cfg``
+and ``belief``; the plant, the sensors, the wind and the grasp check use ``plant_cfg`` and
+``world``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, MutableMapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aeromanip.config.schema import Config
+from aeromanip.control.controller import make_controller_state
+from aeromanip.control.gains import build_cpar
+from aeromanip.model.paper_plant import N_DIST
+from aeromanip.model.params import build_params, initial_state
+from aeromanip.scenarios.loader import Plan, plan
+from aeromanip.scenarios.schema import Scenario
+from aeromanip.sim import loop as S
+from aeromanip.sim.run import ClosedLoop, settings_vector
+
+BATCH_KEYS = ("x", "par", "mpar", "cpar", "cst", "sv", "ref_t", "ref_wp", "arm_t", "arm_wp", "dist")
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """Everything the compiled loop takes for one run (the arrays are shared: copy to modify)."""
+
+    setup: ClosedLoop  # plant and controller arrays, initial state
+    sv: np.ndarray  # run settings (loop.SV_*), seed included
+    plan: Plan  # the controller's plan: references and reach
+
+    def batch_row(self) -> dict[str, np.ndarray]:
+        """The run as one row of the batch engine (:func:`aeromanip.sim.batch.stack`)."""
+        s, p = self.setup, self.plan
+        return {"x": s.x0, "par": s.par, "mpar": s.mpar, "cpar": s.cpar, "cst": s.cst, "sv": self.sv,
+                "ref_t": p.ref_t, "ref_wp": p.ref_wp, "arm_t": p.arm_t, "arm_wp": p.arm_wp, "dist": s.dist}
+
+
+def _cached(memo: MutableMapping[Any, Any] | None, key: tuple, make: Callable[[], Any]) -> Any:
+    if memo is None:
+        return make()
+    if key not in memo:
+        memo[key] = make()
+    return memo[key]
+
+
+def assemble_run(
+    plant_cfg: Config,
+    world: Scenario,
+    controller: str | None = None,
+    *,
+    controller_cfg: Config | None = None,
+    belief: Scenario | None = None,
+    seed: int | None = None,
+    log_every: int | None = None,
+    memo: MutableMapping[Any, Any] | None = None,
+) -> RunInputs:
+    """Build one run of scenario ``world`` on the vehicle ``plant_cfg`` with ``controller``.
+
+    ``controller``: the attitude law's name (None: ``control.controller`` of the controller's
+    config); ``controller_cfg``: the vehicle and gains the controller believes (default: the
+    plant's); ``belief``: the scenario as the controller plans it (default: ``world``); ``seed``:
+    the noise and gust seed (default ``simulation.seed``); ``log_every``: physics steps between
+    log rows (default from ``simulation.log_rate``); ``memo``: a dict that keeps the parts
+    shared by runs with equal configs and scenarios (a campaign builds each once). Sensor noise
+    and wind are on, as in ``aeromanip run``. Raises ConfigError if the controller cannot plan
+    the scenario (an object out of reach)."""
+    ccfg = plant_cfg if controller_cfg is None else controller_cfg
+    belief = world if belief is None else belief
+    par = _cached(memo, ("par", plant_cfg), lambda: build_params(plant_cfg))
+    mpar = par if ccfg is plant_cfg else _cached(memo, ("par", ccfg), lambda: build_params(ccfg))
+    pl = _cached(memo, ("plan", belief, ccfg), lambda: plan(belief, ccfg))
+    cpar = _cached(memo, ("cpar", ccfg, controller), lambda: build_cpar(ccfg, controller))
+    x0 = _cached(memo, ("x0", plant_cfg), lambda: initial_state(plant_cfg, par))
+    obj = np.array(world.object.position, dtype=float) if world.object.enabled else None
+    sv = _cached(
+        memo,
+        ("sv", plant_cfg, ccfg, world, pl.reach_end, log_every),
+        lambda: settings_vector(
+            plant_cfg, world.duration, log_every=log_every, with_noise=True, with_wind=True, obj=obj,
+            grasp_tolerance=world.object.grasp_tolerance, reach_end=pl.reach_end,
+            grasp_window=world.object.grasp_window, belief=ccfg,
+        ),
+    ).copy()
+    sv[S.SV_SEED] = plant_cfg.simulation.seed if seed is None else seed
+    setup = ClosedLoop(plant_cfg, par, mpar, cpar, make_controller_state(), x0, np.zeros(N_DIST))
+    return RunInputs(setup, sv, pl)
