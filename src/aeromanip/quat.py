@@ -13,9 +13,7 @@ from __future__ import annotations
 import math
 
 from aeromanip._jit import kernel
-from aeromanip.model.linalg import Mat3, Vec3
-
-Quat = tuple[float, float, float, float]
+from aeromanip._types import Mat3, Quat, Vec3
 
 
 @kernel

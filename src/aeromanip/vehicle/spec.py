@@ -17,8 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-Vec3 = tuple[float, float, float]
-Mat3 = tuple[Vec3, Vec3, Vec3]
+from aeromanip._types import Mat3, Vec3
 
 MAX_JOINTS = 8  # the compiled chain's fixed capacity (at least 7-DoF arms, general-core.md)
 
