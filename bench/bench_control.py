@@ -21,7 +21,7 @@ from numba import njit
 
 from aeromanip.config.loader import load_config
 from aeromanip.control.attitude import backstepping_torque, virtual_rate, virtual_rate_derivative
-from aeromanip.control.controller import full_update, make_controller_state
+from aeromanip.control.controller import N_CONTROL_WS, full_update, make_controller_state
 from aeromanip.control.filters import rate_filter_step
 from aeromanip.control.gains import build_cpar
 from aeromanip.model.params import build_params, initial_state
@@ -111,7 +111,7 @@ def main() -> None:
     for name in ("backstepping", "pd", "backstepping-ff"):
         cpar = build_cpar(cfg, name)
         cst = make_controller_state()
-        bufs = (np.zeros(4), np.zeros(n), np.zeros(2 * n + 72), np.zeros(2))
+        bufs = (np.zeros(6), np.zeros(n), np.zeros(N_CONTROL_WS), np.zeros(2))
         _loop(100, 10.0, y, ref, wp_t, wp_th, mpar, cpar, cst, *bufs)
         times = []
         for _ in range(args.repeats):

@@ -4,7 +4,7 @@ Prints the median wall time per RK4 step over repeated 20,000-step runs after wa
 alone: constant inputs, arm moving under constant joint torques, rotor lag on), and the time of
 the first call in a fresh process with an empty numba cache (compile) and with a warm cache.
 
-    python bench/bench_plant.py [--repeats 15] [--steps 20000]
+    python bench/bench_plant.py [--repeats 15] [--steps 20000] [--vehicle NAME] [--no-compile]
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import time
 t0 = time.perf_counter()
 import numpy as np
 from aeromanip.config.loader import load_config
+from aeromanip.model import layout as L
 from aeromanip.model.params import build_params, initial_state
 from aeromanip.model.paper_plant import N_DIST
 from aeromanip.sim.plants import PLANT_PAPER
@@ -31,7 +32,8 @@ from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
 cfg = load_config()
 par = build_params(cfg)
 x = initial_state(cfg, par)
-rollout_constant(PLANT_PAPER, x, x[17:].copy(), np.zeros(2), np.zeros(N_DIST), par, 1e-3, 10,
+f = x.size - int(par[L.P_N_ROT])  # the rotor thrusts close the state
+rollout_constant(PLANT_PAPER, x, x[f:].copy(), np.zeros(2), np.zeros(N_DIST), par, 1e-3, 10,
                  make_rk4_buffer(x.size))
 print(time.perf_counter() - t0)
 """
@@ -47,22 +49,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--vehicle", default="paper", help="a shipped vehicle (default: the paper's)")
+    ap.add_argument("--no-compile", action="store_true", help="skip the cold and warm first-call timings")
     args = ap.parse_args()
 
-    with tempfile.TemporaryDirectory() as cache:
-        cold = first_call_seconds(cache)
-        warm = statistics.median(first_call_seconds(cache) for _ in range(5))
+    if not args.no_compile:
+        with tempfile.TemporaryDirectory() as cache:
+            cold = first_call_seconds(cache)
+            warm = statistics.median(first_call_seconds(cache) for _ in range(5))
 
-    from aeromanip.config.loader import load_config
+    from aeromanip.model import layout as L
     from aeromanip.model.paper_plant import N_DIST
     from aeromanip.model.params import build_params, initial_state
     from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
-    cfg = load_config()
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    cfg = load_vehicle_config(args.vehicle)
     par = build_params(cfg)
     x0 = initial_state(cfg, par)
-    x0[10:13] = [0.05, -0.03, 0.02]  # slow tumble so no branch is trivially constant
-    f_cmd = x0[17:].copy() * 1.01
-    tau_j = np.array([0.3, -0.2])  # arm accelerating: J(theta) and J_dot change every step
+    nj, nr = L.n_joints(par), int(par[L.P_N_ROT])
+    x0[L.X_W : L.X_W + 3] = [0.05, -0.03, 0.02]  # slow tumble so no branch is trivially constant
+    f_cmd = x0[L.x_rotor(nj) : L.x_rotor(nj) + nr].copy() * 1.01
+    tau_j = 0.3 * np.cos(np.arange(nj))  # arm accelerating: J(theta) and J_dot change every step
     dist = np.zeros(N_DIST)
     kbuf = make_rk4_buffer(x0.size)
     dt = 1e-3
@@ -78,11 +86,13 @@ def main() -> None:
             times.append(time.perf_counter() - t)
             assert np.all(np.isfinite(x))
         med = statistics.median(times)
-        print(f"{name} plant RK4: {args.steps} steps x {args.repeats} runs")
+        print(f"{name} plant RK4, vehicle {args.vehicle} ({nj} joints, {nr} rotors): "
+              f"{args.steps} steps x {args.repeats} runs")
         print(f"  median {med / args.steps * 1e6:.3f} us/step  (min {min(times) / args.steps * 1e6:.3f}, "
               f"max {max(times) / args.steps * 1e6:.3f}); {med * 1e3:.2f} ms per {args.steps} steps")
-    print(f"  first call, empty cache (compile): {cold:.2f} s")
-    print(f"  first call, warm cache (median of 5): {warm:.2f} s  (includes Python start-up and imports)")
+    if not args.no_compile:
+        print(f"  first call, empty cache (compile): {cold:.2f} s")
+        print(f"  first call, warm cache (median of 5): {warm:.2f} s  (includes Python start-up and imports)")
 
 
 if __name__ == "__main__":

@@ -33,7 +33,12 @@ def setup_of(controller: str, *overrides: str):
 
 
 def total_mass(par: np.ndarray) -> float:
-    return float(par[L.P_M_HEXA] + par[L.P_M1] + par[L.P_M2] + par[L.P_M_LOAD])
+    """Body, links (summed from the packed chain's joint masses) and carried load, kg."""
+    from aeromanip.model.chain import CHAIN_HEAD, CHAIN_STRIDE, CJ_MASS
+
+    nj = L.n_joints(par)
+    links = sum(par[L.P_CHAIN + CHAIN_HEAD + k * CHAIN_STRIDE + CJ_MASS] for k in range(nj))
+    return float(par[L.P_M_HEXA] + links + par[L.P_M_LOAD])
 
 
 def hover_thrust(par: np.ndarray) -> float:
@@ -48,14 +53,16 @@ def const_ref(p=(0.0, 0.0, 1.0), yaw: float = 0.0):
 
 def const_arm(theta_rad):
     """Joint waypoints holding ``theta_rad`` from t = 0."""
-    return np.array([0.0]), np.asarray(theta_rad, dtype=float).reshape(1, 2)
+    th = np.asarray(theta_rad, dtype=float)
+    return np.array([0.0]), th.reshape(1, th.size)
 
 
 def run_attitude(setup, q_d, duration: float, f_tot: float | None = None, log_every: int = 1):
     """Attitude-only run (q_d^o and collective thrust held), arm held at its initial pose."""
     hold_attitude(setup, np.asarray(q_d, dtype=float), hover_thrust(setup.par) if f_tot is None else f_tot)
     ref_t, ref_wp = const_ref()
-    arm_t, arm_wp = const_arm(setup.x0[L.X_TH : L.X_TH + 2])
+    nj = L.n_joints(setup.par)
+    arm_t, arm_wp = const_arm(setup.x0[L.X_TH : L.X_TH + nj])
     return run(setup, duration, ref_t, ref_wp, arm_t, arm_wp, mode="attitude", log_every=log_every)
 
 
@@ -64,7 +71,8 @@ def assert_thrust_bounds(tr, par: np.ndarray) -> None:
     lo, hi = par[L.P_F_MIN], par[L.P_F_MAX]
     n = int(par[L.P_N_ROT])
     f_cmd = tr["f_cmd"]
-    f_act = tr["x"][:, L.X_F : L.X_F + n]
+    xf = L.x_rotor(L.n_joints(par))
+    f_act = tr["x"][:, xf : xf + n]
     assert np.all(np.isfinite(f_cmd))
     # commands are clipped inside the allocation: exact bounds (1e-12 N for rounding only)
     assert f_cmd.min() >= lo - 1e-12 and f_cmd.max() <= hi + 1e-12, (f_cmd.min(), f_cmd.max())

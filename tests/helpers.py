@@ -8,10 +8,10 @@ from functools import cache
 import numpy as np
 
 from aeromanip.config.loader import load_config
-from aeromanip.model import arm as A
+from aeromanip.model import chain as CH
 from aeromanip.model import layout as L
-from aeromanip.model.paper_plant import N_DIST, paper_derivative
-from aeromanip.model.params import build_params
+from aeromanip.model.paper_plant import N_DIST, WS_PAPER, paper_derivative
+from aeromanip.model.params import build_params, chain_of
 from aeromanip.quat import rotmat
 from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
 from aeromanip.sim.plants import PLANT_PAPER as PLANT
@@ -31,6 +31,13 @@ def cfg_of(*overrides: str):
 def par_of(*overrides: str, load: bool | None = None) -> np.ndarray:
     """A fresh parameter vector of the paper config with ``overrides``."""
     return build_params(cfg_of(*overrides), load_attached=load)
+
+
+def opar_of(*overrides: str, load: bool | None = None) -> np.ndarray:
+    """The same vehicle's parameters for the 2-link closed-form oracle (model/arm.py)."""
+    from aeromanip.model.arm import oracle_params
+
+    return oracle_params(cfg_of(*overrides), load_attached=load)
 
 
 # ---------------------------------------------------------------- geometry (independent)
@@ -132,21 +139,32 @@ def make_state(
     thd=(0.0, 0.0),
     f=0.0,
 ) -> np.ndarray:
-    x = np.zeros(L.state_size(n_rotors))
+    nj = len(theta)
+    x = np.zeros(L.state_size(n_rotors, nj))
     x[L.X_P : L.X_P + 3] = p
     x[L.X_V : L.X_V + 3] = v
     x[L.X_Q : L.X_Q + 4] = np.asarray(q, dtype=float) / np.linalg.norm(q)
     x[L.X_W : L.X_W + 3] = w
-    x[L.X_TH : L.X_TH + 2] = theta
-    x[L.X_THD : L.X_THD + 2] = thd
-    x[L.X_F :] = f
+    x[L.X_TH : L.X_TH + nj] = theta
+    x[L.x_thd(nj) : L.x_thd(nj) + nj] = thd
+    x[L.x_rotor(nj) :] = f
     return x
+
+
+def X_THD(par) -> int:
+    """Index of theta_dot in a state of the vehicle of ``par``."""
+    return L.x_thd(L.n_joints(par))
+
+
+def X_F(par) -> int:
+    """Index of the rotor thrusts in a state of the vehicle of ``par``."""
+    return L.x_rotor(L.n_joints(par))
 
 
 def deriv(x, f_cmd, tau_j, par, dist=None) -> np.ndarray:
     dx = np.full(x.size, np.nan)
     d = np.zeros(N_DIST) if dist is None else np.asarray(dist, dtype=float)
-    paper_derivative(x, np.asarray(f_cmd, dtype=float), np.asarray(tau_j, dtype=float), d, par, dx)
+    paper_derivative(x, np.asarray(f_cmd, dtype=float), np.asarray(tau_j, dtype=float), d, par, dx, np.zeros(WS_PAPER))
     return dx
 
 
@@ -170,9 +188,11 @@ def simulate(x0, f_cmd, tau_j, par, dt: float, n_steps: int, record_every: int =
 
 
 def J_of(x, par) -> np.ndarray:
-    """J_tot (kernel) at the arm pose of state ``x``."""
-    trig = A.arm_trig(x[L.X_TH : L.X_TH + 2])
-    return np.array(A.inertia_total(trig, par, A.arm_positions(trig, par)))
+    """J_tot (the compiled chain) at the arm pose of state ``x``."""
+    nj = L.n_joints(par)
+    kin = np.zeros(CH.KIN_SIZE)
+    CH.chain_fk(chain_of(par), x[L.X_TH : L.X_TH + nj].copy(), float(par[L.P_M_LOAD]), kin)
+    return par[L.P_J_HEXA : L.P_J_HEXA + 9].reshape(3, 3) + np.array(CH.chain_inertia(kin))
 
 
 def world_momentum(x, par) -> np.ndarray:

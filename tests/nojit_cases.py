@@ -14,7 +14,7 @@ def compute() -> dict[str, np.ndarray]:
     from aeromanip.config.loader import load_config
     from aeromanip.model import arm as A
     from aeromanip.model import layout as L
-    from aeromanip.model.paper_plant import N_DIST, paper_derivative
+    from aeromanip.model.paper_plant import N_DIST, WS_PAPER, paper_derivative
     from aeromanip.model.params import build_params, euler_to_quat
     from aeromanip.model.properties import mass_properties
     from aeromanip.model.rotors import allocate
@@ -23,25 +23,27 @@ def compute() -> dict[str, np.ndarray]:
     from aeromanip.sim.plants import PLANT_PAPER
 
     plant = PLANT_PAPER
+    X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle: 2 joints, then the rotors
 
     out: dict[str, np.ndarray] = {}
     out["jit_disabled"] = np.array(type(paper_derivative).__name__ == "function")
     cfg = load_config()
     for load in (False, True):
         par = build_params(cfg, load_attached=load)
+        opar = A.oracle_params(cfg, load_attached=load)
         # hover equilibrium derivative (test_plant.test_exact_hover_equilibrium)
         for i, theta in enumerate([(0.0, 0.0), (np.radians(-80.0), np.radians(164.0))]):
             th = np.array(theta)
             mp = mass_properties(cfg, th, load_attached=load)
-            x = np.zeros(L.state_size(6))
+            x = np.zeros(L.state_size(6, 2))
             x[L.X_Q] = 1.0
             x[L.X_TH : L.X_TH + 2] = th
-            x[L.X_F :] = mp.hover_thrust_per_rotor
+            x[X_F :] = mp.hover_thrust_per_rotor
             trig = A.arm_trig(th)
-            g_body = A.gravity_in_body(rotmat(x[L.X_Q : L.X_Q + 4]), par[L.P_G])
-            tau_j = np.array(A.arm_bias(trig, np.zeros(2), g_body, par, A.arm_position_partials(trig, par)))
+            g_body = A.gravity_in_body(rotmat(x[L.X_Q : L.X_Q + 4]), opar[A.P_G])
+            tau_j = np.array(A.arm_bias(trig, np.zeros(2), g_body, opar, A.arm_position_partials(trig, opar)))
             dx = np.zeros_like(x)
-            paper_derivative(x, x[L.X_F :].copy(), tau_j, np.zeros(N_DIST), par, dx)
+            paper_derivative(x, x[X_F :].copy(), tau_j, np.zeros(N_DIST), par, dx, np.zeros(WS_PAPER))
             out[f"hover_dx_{load}_{i}"] = dx
             out[f"hover_f_{load}_{i}"] = mp.hover_thrust_per_rotor
             out[f"hover_J_{load}_{i}"] = mp.J_tot
@@ -49,25 +51,25 @@ def compute() -> dict[str, np.ndarray]:
         Js = []
         for theta in [(0.3, -0.7), (-1.2, 0.9), (2.5, 1.0)]:
             trig = A.arm_trig(np.array(theta))
-            Js.append(np.array(A.inertia_total(trig, par, A.arm_positions(trig, par))))
+            Js.append(np.array(A.inertia_total(trig, opar, A.arm_positions(trig, opar))))
         out[f"J_{load}"] = np.array(Js)
     # allocation: feasible, yaw-saturated, roll/pitch-saturated, collective-clipped
     par = build_params(cfg)
     fs, flags = [], []
     for w in ([36.3, 0.5, -0.3, 0.05], [36.3, 0.5, -0.3, 5.0], [36.3, 30.0, 20.0, 0.3], [100.0, 1.0, 0.0, 0.0]):
         f = np.zeros(6)
-        flags.append(allocate(np.array(w), par, f, np.zeros(12)))
+        flags.append(allocate(np.array([0.0, 0.0, *w]), par, f, np.zeros(12)))
         fs.append(f)
     out["alloc_f"] = np.array(fs)
     out["alloc_flags"] = np.array(flags)
     # a 200-step rollout: tumbling, arm moving, rotor lag on, drag and wind
-    x = np.zeros(L.state_size(6))
+    x = np.zeros(L.state_size(6, 2))
     x[L.X_V : L.X_V + 3] = [0.5, -0.2, 0.1]
     x[L.X_Q : L.X_Q + 4] = euler_to_quat(0.3, -0.2, 0.5)
     x[L.X_W : L.X_W + 3] = [1.0, -0.8, 0.6]
     x[L.X_TH : L.X_TH + 2] = [-1.2, 0.3]
-    x[L.X_THD : L.X_THD + 2] = [0.5, -0.5]
-    x[L.X_F :] = [6.0, 6.0, 7.0, 5.0, 6.0, 6.0]
+    x[X_THD : X_THD + 2] = [0.5, -0.5]
+    x[X_F :] = [6.0, 6.0, 7.0, 5.0, 6.0, 6.0]
     dist = np.zeros(N_DIST)
     dist[6:9] = [1.0, 0.5, 0.0]
     f_cmd = np.array([5.0, 7.0, 6.0, 8.0, 4.0, 6.5])

@@ -11,7 +11,7 @@ from aeromanip.model import arm as A
 from aeromanip.quat import rotmat
 from helpers import (
     cfg_of,
-    par_of,
+    opar_of,
     point_inertia,
     random_unit_quats,
     ref_inertia,
@@ -85,7 +85,7 @@ def test_inertia_total_equals_discretised_rods(load):
     for link in (cfg.arm.link1, cfg.arm.link2):
         assert link.com == link.length / 2
         assert link.inertia == pytest.approx((link.mass * link.length**2 / 12, 0.0, link.mass * link.length**2 / 12))
-    par = par_of(load=load)
+    par = opar_of(load=load)
     assert par[A.P_M_LOAD] == (cfg.load.mass if load else 0.0)
     for theta in random_poses(1, 60):
         J = J_of(theta, par)
@@ -96,7 +96,7 @@ def test_inertia_total_equals_discretised_rods(load):
 @pytest.mark.parametrize(("overrides", "load"), VARIANTS, ids=VARIANT_IDS)
 def test_inertia_total_equals_rotated_principal_plus_parallel_axis(overrides, load):
     cfg = cfg_of(*overrides)
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     for theta in random_poses(2, 50):
         np.testing.assert_allclose(J_of(theta, par), ref_inertia(cfg, theta, load), rtol=0, atol=1e-13)
 
@@ -104,8 +104,8 @@ def test_inertia_total_equals_rotated_principal_plus_parallel_axis(overrides, lo
 def test_general_link_inertia_has_yz_product_and_rotates_with_the_link():
     """With jy != jz the link's own inertia contributes a J_yz = c s (jy - jz) product term
     (the full 3x3 must be kept); here isolate it by differencing against the slender rod."""
-    par_g = par_of(GENERAL_LINK1)
-    par_s = par_of()
+    par_g = opar_of(GENERAL_LINK1)
+    par_s = opar_of()
     jc = np.array([0.01, 0.004, 0.008])
     jc_slender = np.array(cfg_of().arm.link1.inertia)
     for theta in random_poses(3, 20):
@@ -122,7 +122,7 @@ def test_general_link_inertia_has_yz_product_and_rotates_with_the_link():
 
 @pytest.mark.parametrize(("overrides", "load"), VARIANTS, ids=VARIANT_IDS)
 def test_inertia_total_symmetric_positive_definite(overrides, load):
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     for theta in random_poses(4, 50):
         J = J_of(theta, par)
         # symmetric up to the rounding of m r_i r_j vs m r_j r_i (one ulp of ~0.05)
@@ -135,7 +135,7 @@ def test_jxx_independent_of_theta1_with_pivot_at_origin():
     """Rotation about x_b keeps every distance to the x axis: Jxx depends on theta2 only
     (model-notes: Fig. 4's Jxx rise is not in Eq. 10)."""
     for load in (False, True):
-        par = par_of(load=load)
+        par = opar_of(load=load)
         for t2 in np.linspace(-3.0, 3.0, 7):
             jxx = [J_of((t1, t2), par)[0, 0] for t1 in np.linspace(-np.pi, np.pi, 13)]
             assert np.ptp(jxx) < 1e-14
@@ -162,7 +162,7 @@ def test_jxx_varies_with_theta1_under_a_pivot_offset():
     h = 0.08
     for load in (False, True):
         cfg = cfg_of(PIVOT)
-        par = par_of(PIVOT, load=load)
+        par = opar_of(PIVOT, load=load)
         a1, a2 = cfg.arm.link1, cfg.arm.link2
         ms = a1.mass * a1.com + a2.mass * (a1.length + a2.com)
         if load:
@@ -183,7 +183,7 @@ def test_inertia_partials_match_finite_differences(overrides, load):
     """Central differences with h = 1e-6: truncation h^2 |J'''| ~ 1e-13, rounding
     eps |J| / h ~ 1e-10 on entries up to ~0.5; so rtol 1e-7 with an absolute floor of 1e-9
     kg m^2/rad for entries that are (near) zero."""
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     h = 1e-6
     for theta in random_poses(5, 25):
         trig, rho, drho = kernels(theta, par)
@@ -197,7 +197,7 @@ def test_inertia_partials_match_finite_differences(overrides, load):
 
 @pytest.mark.parametrize(("overrides", "load"), VARIANTS, ids=VARIANT_IDS)
 def test_inertia_rate_times_equals_jdot_omega(overrides, load):
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     rng = np.random.default_rng(6)
     for theta in random_poses(6, 30):
         thd = rng.normal(size=2) * 2.0
@@ -215,7 +215,7 @@ def test_inertia_rate_times_equals_jdot_omega(overrides, load):
 @pytest.mark.parametrize(("overrides", "load"), VARIANTS, ids=VARIANT_IDS)
 def test_arm_gravity_torque_is_sum_of_point_torques(overrides, load):
     cfg = cfg_of(*overrides)
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     g = cfg.environment.gravity
     rng = np.random.default_rng(7)
     qs = random_unit_quats(rng, 40)
@@ -237,7 +237,7 @@ def test_arm_gravity_torque_is_sum_of_point_torques(overrides, load):
 def test_gravity_torque_sign_level_arm_out_along_y():
     """Level, arm stretched along +y_b: the weight on the +y side rolls the vehicle negative
     about x_b, tau_x = -g sum m_i y_i (the printed Eq. 8 sign would give +)."""
-    par = par_of()
+    par = opar_of()
     trig, rho, _ = kernels((0.0, 0.0), par)
     R = rotmat(np.array([1.0, 0.0, 0.0, 0.0]))
     tau = np.array(A.arm_gravity_torque(R, A.arm_com(par, rho), A.arm_mass(par), 9.81))
@@ -247,7 +247,7 @@ def test_gravity_torque_sign_level_arm_out_along_y():
 
 @pytest.mark.parametrize("load", [False, True])
 def test_end_effector_eq10_corrected(load):
-    par = par_of(load=load)
+    par = opar_of(load=load)
     l1 = l2 = 0.3
     cases = {
         (0.0, 0.0): (0.0, l1 + l2, 0.0),
@@ -265,7 +265,7 @@ def test_end_effector_eq10_corrected(load):
 
 
 def test_position_partials_match_finite_differences():
-    par = par_of(PIVOT)
+    par = opar_of(PIVOT)
     h = 1e-6
     for theta in random_poses(9, 20):
         _, _, drho = kernels(theta, par)
@@ -288,7 +288,7 @@ def M_of(theta, par) -> np.ndarray:
 @pytest.mark.parametrize(("overrides", "load"), VARIANTS, ids=VARIANT_IDS)
 def test_mass_matrix_equals_lagrangian(overrides, load):
     cfg = cfg_of(*overrides)
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     for theta in random_poses(10, 50):
         M = M_of(theta, par)
         np.testing.assert_allclose(M, ref_mass_matrix(cfg, theta, load), rtol=0, atol=1e-14)
@@ -305,7 +305,7 @@ def test_arm_bias_gravity_is_potential_gradient(overrides, load):
     """G = dV/dtheta with V = -sum_i m_i g_body . rho_i; central difference h = 1e-6 on V ~ 2 J:
     rounding eps V / h ~ 5e-10, truncation ~1e-12, so atol 1e-8 N m (G itself is ~1-3 N m)."""
     cfg = cfg_of(*overrides)
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     rng = np.random.default_rng(11)
     h = 1e-6
 
@@ -326,7 +326,7 @@ def test_arm_bias_gravity_is_potential_gradient(overrides, load):
         np.testing.assert_allclose(G, grad, rtol=0, atol=1e-8)
     # the statics check that the plant's gravity compensation relies on, at a known pose:
     # arm stretched along +y, level: joint 1 holds g (m1 lc1 + m2 (l1 + lc2)), joint 2 g m2 lc2
-    G = bias((0.0, 0.0), (0.0, 0.0), (0.0, 0.0, -9.81), par_of())
+    G = bias((0.0, 0.0), (0.0, 0.0), (0.0, 0.0, -9.81), opar_of())
     np.testing.assert_allclose(G, [9.81 * (0.35 * 0.15 + 0.35 * 0.45), 9.81 * 0.35 * 0.15], rtol=1e-14)
 
 
@@ -336,7 +336,7 @@ def test_arm_bias_coriolis_from_christoffel_symbols(overrides, load):
     with dM from central differences (h = 1e-5) of the independent Lagrangian M: error
     ~h^2 |M'''| + eps |M| / h ~ 1e-11 per entry, times |thd|^2 <= ~20, so atol 1e-8 N m."""
     cfg = cfg_of(*overrides)
-    par = par_of(*overrides, load=load)
+    par = opar_of(*overrides, load=load)
     rng = np.random.default_rng(12)
     h = 1e-5
     for theta in random_poses(12, 30):

@@ -1,5 +1,5 @@
 """The compiled general chain (model/chain.py) against independent truths: today's 2-link closed
-forms (model/arm.py) and exact floating-base plant (model/full_plant.py) to 1e-12, finite
+forms and pre-chain exact floating-base system (model/arm.py, the oracle) to 1e-12, finite
 differences and a kinetic energy from finite-difference velocities for a random 7-joint arm with
 skew axes, origin rotations and full inertias, and energy / momentum conservation under RK4."""
 
@@ -11,8 +11,6 @@ import pytest
 from aeromanip.config.schema import Arm, Link
 from aeromanip.model import arm as A
 from aeromanip.model import chain as C
-from aeromanip.model import layout as L
-from aeromanip.model.full_plant import N_GEN, assemble
 from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND, N_DIST
 from aeromanip.quat import quat_derivative, rotate_inv, rotmat
 from aeromanip.vehicle.paper_arm import paper_arm_spec
@@ -34,11 +32,12 @@ def close(a, b, tol=TOL) -> None:
 
 def random_paper(rng: np.random.Generator):
     """A random paper arm (link masses, lengths, CoMs, principal inertias, pivot, limits) as the
-    config section ``Arm``, the closed forms' parameter vector (layout.py ``P_*``) filled by hand
-    from the same numbers, and the chain packed from :func:`paper_arm_spec`."""
-    par = np.zeros(L.N_PAR)
+    config section ``Arm``, the closed forms' parameter vector (the layout of model/arm.py's
+    ``oracle_params``, ``A.P_*``) filled by hand from the same numbers, and the chain packed from
+    :func:`paper_arm_spec`."""
+    par = np.zeros(A.N_OPAR)
     links = []
-    for P_M, P_L, P_LC, P_JC in ((L.P_M1, L.P_L1, L.P_LC1, L.P_JC1), (L.P_M2, L.P_L2, L.P_LC2, L.P_JC2)):
+    for P_M, P_L, P_LC, P_JC in ((A.P_M1, A.P_L1, A.P_LC1, A.P_JC1), (A.P_M2, A.P_L2, A.P_LC2, A.P_JC2)):
         length = rng.uniform(0.1, 0.6)
         a, b, c = rng.uniform(1e-4, 0.02, 3)
         link = Link(mass=rng.uniform(0.05, 1.0), length=length, com=rng.uniform(0.0, length),
@@ -48,15 +47,15 @@ def random_paper(rng: np.random.Generator):
         links.append(link)
     arm = Arm(pivot=tuple(rng.uniform(-0.1, 0.1, 3)), link1=links[0], link2=links[1],
               torque_limit=tuple(rng.uniform(1.0, 5.0, 2)))
-    par[L.P_PIVOT : L.P_PIVOT + 3] = arm.pivot
-    par[L.P_TAU_J_MAX : L.P_TAU_J_MAX + 2] = arm.torque_limit
+    par[A.P_PIVOT : A.P_PIVOT + 3] = arm.pivot
+    par[A.P_TAU_J_MAX : A.P_TAU_J_MAX + 2] = arm.torque_limit
     B = rng.normal(size=(3, 3))
-    par[L.P_J_HEXA : L.P_J_HEXA + 9] = (0.05 * B @ B.T + 0.1 * np.eye(3)).ravel()
-    par[L.P_M_HEXA] = rng.uniform(1.0, 4.0)
-    par[L.P_G] = 9.81
-    par[L.P_M_LOAD] = rng.choice([0.0, rng.uniform(0.05, 0.5)])
-    par[L.P_DRAG_LIN] = rng.uniform(0.0, 0.5)
-    par[L.P_DRAG_ROT] = rng.uniform(0.0, 0.05)
+    par[A.P_J_HEXA : A.P_J_HEXA + 9] = (0.05 * B @ B.T + 0.1 * np.eye(3)).ravel()
+    par[A.P_M_HEXA] = rng.uniform(1.0, 4.0)
+    par[A.P_G] = 9.81
+    par[A.P_M_LOAD] = rng.choice([0.0, rng.uniform(0.05, 0.5)])
+    par[A.P_DRAG_LIN] = rng.uniform(0.0, 0.5)
+    par[A.P_DRAG_ROT] = rng.uniform(0.0, 0.05)
     return arm, par, C.pack_chain(paper_arm_spec(arm))
 
 
@@ -98,8 +97,8 @@ def test_paper_arm_equals_closed_forms() -> None:
         thd = rng.normal(0.0, 2.0, 2)
         w = tuple(rng.normal(0.0, 1.0, 3))
         R = rotmat(q)
-        gb = A.gravity_in_body(R, par[L.P_G])
-        C.chain_fk(ch, th, par[L.P_M_LOAD], kin)
+        gb = A.gravity_in_body(R, par[A.P_G])
+        C.chain_fk(ch, th, par[A.P_M_LOAD], kin)
         trig = A.arm_trig(th)
         rho = A.arm_positions(trig, par)
         drho = A.arm_position_partials(trig, par)
@@ -109,13 +108,13 @@ def test_paper_arm_equals_closed_forms() -> None:
         m_t = A.arm_mass(par)
         close(C.chain_mass(kin), m_t)
         close(C.chain_com(kin), A.arm_com(par, rho))
-        Jh = par[L.P_J_HEXA : L.P_J_HEXA + 9].reshape(3, 3)
+        Jh = par[A.P_J_HEXA : A.P_J_HEXA + 9].reshape(3, 3)
         close(Jh + np.array(C.chain_inertia(kin)), A.inertia_total(trig, par, rho))
         D = A.inertia_partials(trig, par, rho, drho)
         for j in range(2):
             close(C.chain_inertia_partial(kin, j), D[j])
         close(C.chain_inertia_rate_times(kin, thd, w), A.inertia_rate_times(trig, par, rho, drho, thd, w))
-        close(C.chain_gravity_torque(kin, gb), A.arm_gravity_torque(R, A.arm_com(par, rho), m_t, par[L.P_G]))
+        close(C.chain_gravity_torque(kin, gb), A.arm_gravity_torque(R, A.arm_com(par, rho), m_t, par[A.P_G]))
         C.chain_ee_jacobian(kin, Jee)
         close(Jee.reshape(3, 2), np.column_stack([drho[0][2], drho[1][2]]))
         C.chain_mass_matrix(kin, M)
@@ -129,39 +128,40 @@ def test_paper_arm_equals_closed_forms() -> None:
 
 
 def test_paper_floating_base_equals_full_plant() -> None:
-    """(6 + n) x (6 + n) mass matrix and r = Q - h against full_plant.assemble at random states."""
+    """(6 + n) x (6 + n) mass matrix and r = Q - h against the pre-chain exact 2-link closed forms
+    (model/arm.py ``oracle_full_assemble``) at random states."""
     rng = np.random.default_rng(12)
     kin = np.zeros(C.KIN_SIZE)
     fs = np.zeros(6 * 8)
-    M = np.zeros(N_GEN * N_GEN)
-    r = np.zeros(N_GEN)
-    Mref = np.zeros(N_GEN * N_GEN)
-    rref = np.zeros(N_GEN)
+    M = np.zeros(A.N_GEN * A.N_GEN)
+    r = np.zeros(A.N_GEN)
+    Mref = np.zeros(A.N_GEN * A.N_GEN)
+    rref = np.zeros(A.N_GEN)
     for q in random_unit_quats(rng, 60):
         _, par, ch = random_paper(rng)
-        x = np.zeros(L.state_size(6))
-        x[L.X_V : L.X_V + 3] = rng.normal(0.0, 2.0, 3)
-        x[L.X_Q : L.X_Q + 4] = q
-        x[L.X_W : L.X_W + 3] = rng.normal(0.0, 1.5, 3)
-        x[L.X_TH : L.X_TH + 2] = rng.uniform(-np.pi, np.pi, 2)
-        x[L.X_THD : L.X_THD + 2] = rng.normal(0.0, 2.0, 2)
+        x = np.zeros(A.N_X)
+        x[A.X_V : A.X_V + 3] = rng.normal(0.0, 2.0, 3)
+        x[A.X_Q : A.X_Q + 4] = q
+        x[A.X_W : A.X_W + 3] = rng.normal(0.0, 1.5, 3)
+        x[A.X_TH : A.X_TH + 2] = rng.uniform(-np.pi, np.pi, 2)
+        x[A.X_THD : A.X_THD + 2] = rng.normal(0.0, 2.0, 2)
         f_tot = rng.uniform(0.0, 60.0)
         tau_rot = rng.normal(0.0, 1.0, 3)
         tau_j = rng.normal(0.0, 4.0, 2)
         dist = rng.normal(0.0, 1.0, N_DIST)
-        assemble(x, f_tot, tau_rot, tau_j, dist, par, Mref, rref)
+        A.oracle_full_assemble(x, f_tot, tau_rot, tau_j, dist, par, Mref, rref)
         # the loads on the body at O_h, as assemble forms them
-        v = x[L.X_V : L.X_V + 3]
-        w = x[L.X_W : L.X_W + 3]
-        fw = -par[L.P_DRAG_LIN] * (v - dist[D_WIND : D_WIND + 3]) + dist[D_FORCE : D_FORCE + 3]
+        v = x[A.X_V : A.X_V + 3]
+        w = x[A.X_W : A.X_W + 3]
+        fw = -par[A.P_DRAG_LIN] * (v - dist[D_WIND : D_WIND + 3]) + dist[D_FORCE : D_FORCE + 3]
         f_body = np.array(rotate_inv(q, fw)) + np.array([0.0, 0.0, f_tot])
-        tau_body = tau_rot - par[L.P_DRAG_ROT] * w + dist[D_TORQUE : D_TORQUE + 3]
+        tau_body = tau_rot - par[A.P_DRAG_ROT] * w + dist[D_TORQUE : D_TORQUE + 3]
         tj = np.array([C.chain_torque_sat(ch, k, tau_j[k]) for k in range(2)])
         u = rotate_inv(q, v)
-        gb = rotate_inv(q, (0.0, 0.0, -par[L.P_G]))
-        C.chain_fk(ch, x[L.X_TH : L.X_TH + 2], par[L.P_M_LOAD], kin)
-        Jh = tuple(tuple(row) for row in par[L.P_J_HEXA : L.P_J_HEXA + 9].reshape(3, 3))
-        C.chain_floating_assemble(kin, par[L.P_M_HEXA], Jh, u, tuple(w), x[L.X_THD : L.X_THD + 2], gb,
+        gb = rotate_inv(q, (0.0, 0.0, -par[A.P_G]))
+        C.chain_fk(ch, x[A.X_TH : A.X_TH + 2], par[A.P_M_LOAD], kin)
+        Jh = tuple(tuple(row) for row in par[A.P_J_HEXA : A.P_J_HEXA + 9].reshape(3, 3))
+        C.chain_floating_assemble(kin, par[A.P_M_HEXA], Jh, u, tuple(w), x[A.X_THD : A.X_THD + 2], gb,
                                   tuple(f_body), tuple(tau_body), tj, fs, M, r)
         close(M, Mref)
         close(r, rref)
@@ -358,6 +358,102 @@ def test_bare_chain_is_the_rigid_body() -> None:
     M, r = floating(ch, kin, m_h, Jh, u, w, np.zeros(0), gb, 0, f, tau)
     close(M, np.block([[m_h * np.eye(3), np.zeros((3, 3))], [np.zeros((3, 3)), Jh]]), 1e-15)
     close(r, np.concatenate([f + m_h * gb - m_h * np.cross(w, u), tau - np.cross(w, Jh @ w)]), 1e-14)
+
+
+# ------------------------------------------------------------------ fast paths and the fused paper terms
+
+
+def coordinate_axis_chain(rng: np.random.Generator, n: int = 7) -> ArmSpec:
+    """Axes exactly +-e_x, +-e_y, +-e_z (the packed flags' fast rotation), origin rotations that
+    are the identity on every other joint, inertias diagonal on every third."""
+    base = random_chain(rng, n)
+    joints = []
+    for k, j in enumerate(base.joints):
+        axis = np.zeros(3)
+        axis[k % 3] = 1.0 if k % 2 == 0 else -1.0
+        rpy = (0.0, 0.0, 0.0) if k % 2 == 0 else j.origin_rpy
+        diag = tuple(tuple(float(v) for v in row) for row in np.diag(np.diag(j.inertia)))
+        inertia = diag if k % 3 == 0 else j.inertia
+        joints.append(JointSpec(j.name, j.origin_xyz, rpy, tuple(axis), j.lower, j.upper, j.torque_limit, j.link_name,
+                                j.mass, j.com, inertia))
+    return ArmSpec(base.pivot, tuple(joints), base.tip_link, base.tip_offset)
+
+
+def fk_reference(arm: ArmSpec, th, m_load: float):
+    """Plain numpy FK of the URDF convention: ``R_k = R_{k-1} Rz Ry Rx(rpy_k) Rot(axis_k, th_k)``,
+    ``o_k = o_{k-1} + R_{k-1} xyz_k``; per link R, o, a, p and J about O_h (load on the tip)."""
+    R, o = np.eye(3), np.array(arm.pivot, dtype=float)
+    out = []
+    for k, j in enumerate(arm.joints):
+        Ro = C.rpy_matrix(j.origin_rpy)
+        o = o + R @ np.array(j.origin_xyz)
+        a = R @ Ro @ np.array(j.axis)
+        R = R @ Ro @ rodrigues(j.axis, th[k])
+        p = o + R @ np.array(j.com)
+        J = R @ np.array(j.inertia) @ R.T + j.mass * (p @ p * np.eye(3) - np.outer(p, p))
+        if k == arm.tip_link:
+            pe = o + R @ np.array(arm.tip_offset)
+            J = J + m_load * (pe @ pe * np.eye(3) - np.outer(pe, pe))
+        out.append((R, o, a, p, J))
+    return out
+
+
+def test_packed_flags_and_fast_rotations_equal_the_reference_fk() -> None:
+    rng = np.random.default_rng(71)
+    arm = coordinate_axis_chain(rng)
+    ch = C.pack_chain(arm)
+    for k in range(7):
+        b = C.CHAIN_HEAD + k * C.CHAIN_STRIDE
+        assert ch[b + C.CJ_AXIS_IDX] == k % 3 and ch[b + C.CJ_AXIS_SIGN] == (1.0 if k % 2 == 0 else -1.0)
+        assert ch[b + C.CJ_ROT_ID] == (1.0 if k % 2 == 0 else 0.0)
+        assert ch[b + C.CJ_DIAG] == (1.0 if k % 3 == 0 else 0.0)
+    generic = C.pack_chain(random_chain(rng))
+    assert np.all(generic[C.CHAIN_HEAD + C.CJ_AXIS_IDX :: C.CHAIN_STRIDE][:7] == -1.0)
+    for spec, chn in ((arm, ch), (random_chain(np.random.default_rng(72)), None)):
+        chn = C.pack_chain(spec) if chn is None else chn
+        for _ in range(5):
+            th = rng.uniform(-np.pi, np.pi, 7)
+            m_load = rng.uniform(0.0, 0.5)
+            kv = C.kin_views(fk(chn, th, m_load))
+            for k, (R, o, a, p, J) in enumerate(fk_reference(spec, th, m_load)):
+                close(kv["R"][k], R)
+                close(kv["o"][k], o)
+                close(kv["a"][k], a)
+                close(kv["p"][k], p)
+                close(kv["J"][k], J)
+
+
+@pytest.mark.parametrize("which", ["paper", "coordinate", "random", "bare"])
+def test_fused_paper_terms_equal_the_separate_calls(which: str) -> None:
+    """chain_paper_terms = chain_fk + chain_mass_matrix + chain_bias + chain_inertia_rate_times
+    (each pinned to the closed forms / finite differences above), to round-off, kin included."""
+    rng = np.random.default_rng(81)
+    for _ in range(20):
+        if which == "paper":
+            ch = random_paper(rng)[2]
+        elif which == "bare":
+            ch = C.pack_chain(None)
+        else:
+            ch = C.pack_chain(coordinate_axis_chain(rng) if which == "coordinate" else random_chain(rng))
+        n = int(ch[C.C_N])
+        th, thd = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 2.0, n)
+        w, gb = tuple(rng.normal(size=3)), tuple(rng.normal(0.0, 5.0, 3))
+        m_load = rng.uniform(0.0, 0.5)
+        kin_ref = fk(ch, th, m_load)
+        M_ref, b_ref, fs_ref = np.zeros(n * n), np.zeros(n), np.zeros(6 * n)
+        C.chain_mass_matrix(kin_ref, M_ref)
+        C.chain_bias(kin_ref, thd, gb, fs_ref, b_ref)
+        jdw_ref = C.chain_inertia_rate_times(kin_ref, thd, w)
+        kin, M, b, fs = np.full(C.KIN_SIZE, np.nan), np.full(n * n, np.nan), np.full(n, np.nan), np.zeros(6 * n)
+        J_arm, h_arm, jdw = C.chain_paper_terms(ch, th, thd, w, gb, m_load, kin, M, b, fs)
+        used = C.kin_size(n)
+        close(kin[:used], kin_ref[:used])
+        close(M, M_ref)
+        close(b, b_ref)
+        close(fs, fs_ref)
+        close(jdw, jdw_ref)
+        close(J_arm, C.chain_inertia(kin_ref))
+        close(h_arm, C.chain_first_moment(kin_ref))
 
 
 # ------------------------------------------------------------------ conservation under RK4

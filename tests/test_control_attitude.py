@@ -10,7 +10,6 @@ import numba
 import numpy as np
 import pytest
 
-from aeromanip.control.arm_control import computed_torque
 from aeromanip.control.attitude import (
     attitude_error,
     backstepping_torque,
@@ -18,8 +17,11 @@ from aeromanip.control.attitude import (
     virtual_rate,
     virtual_rate_derivative,
 )
-from aeromanip.control.controller import attitude_torque
+from aeromanip.control.controller import N_CONTROL_WS, attitude_torque
 from aeromanip.control.layout import C_K1, C_K2, C_KD_ATT, C_KP_ATT, C_WN_RATE, C_XI_RATE, N_CST, S_QD_RAW
+from aeromanip.model.arm import P_G as O_G
+from aeromanip.model.arm import P_M_HEXA as O_M_HEXA
+from aeromanip.model.arm import P_M_LOAD as O_M_LOAD
 from aeromanip.model.arm import (
     arm_com,
     arm_gravity_torque,
@@ -30,9 +32,11 @@ from aeromanip.model.arm import (
     inertia_partials,
     inertia_rate,
     inertia_total,
+    oracle_computed_torque,
+    oracle_params,
 )
-from aeromanip.model.layout import P_G, P_M_HEXA, P_N_ROT, X_Q, X_TH, X_THD, X_W
-from aeromanip.model.paper_plant import paper_derivative
+from aeromanip.model.layout import P_G, P_M_LOAD, P_N_ROT, X_Q, X_TH, X_W, x_thd
+from aeromanip.model.paper_plant import WS_PAPER, paper_derivative
 from aeromanip.model.rotors import allocate
 from aeromanip.quat import quat_conj, quat_mul, rotmat
 from control_helpers import (
@@ -54,6 +58,18 @@ from control_helpers import (
 )
 
 # ---------------------------------------------------------------- large-angle recovery
+
+X_THD = x_thd(2)  # the paper arm's two joints
+
+
+def _opar(setup) -> np.ndarray:
+    """The 2-link closed forms' parameters (model/arm.py) of the controller's model in ``setup``:
+    the test's own law and arm control use them; the plant is the general chain on ``setup.par``."""
+    op = oracle_params(setup.cfg)
+    op[O_G] = setup.mpar[P_G]
+    op[O_M_LOAD] = setup.mpar[P_M_LOAD]
+    return op
+
 
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0), "skew": (1.0, -2.0, 1.5)}
 
@@ -156,18 +172,18 @@ def test_pd_tilt_with_arm_out_matches_theory():
 
 
 @numba.njit(cache=True)
-def _rk4(x, f_cmd, tau_j, dist, par, dt, kb):
+def _rk4(x, f_cmd, tau_j, dist, par, dt, kb, ws):
     nx = x.shape[0]
-    paper_derivative(x, f_cmd, tau_j, dist, par, kb[0])
+    paper_derivative(x, f_cmd, tau_j, dist, par, kb[0], ws)
     for i in range(nx):
         kb[4, i] = x[i] + 0.5 * dt * kb[0, i]
-    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[1])
+    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[1], ws)
     for i in range(nx):
         kb[4, i] = x[i] + 0.5 * dt * kb[1, i]
-    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[2])
+    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[2], ws)
     for i in range(nx):
         kb[4, i] = x[i] + dt * kb[2, i]
-    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[3])
+    paper_derivative(kb[4], f_cmd, tau_j, dist, par, kb[3], ws)
     for i in range(nx):
         x[i] += dt / 6.0 * (kb[0, i] + 2.0 * (kb[1, i] + kb[2, i]) + kb[3, i])
     n = math.sqrt(x[X_Q] ** 2 + x[X_Q + 1] ** 2 + x[X_Q + 2] ** 2 + x[X_Q + 3] ** 2)
@@ -176,7 +192,7 @@ def _rk4(x, f_cmd, tau_j, dist, par, dt, kb):
 
 
 @numba.njit(cache=True)
-def _simulate_ordering(printed, x0, par, k1, k2, qd, f_tot, dt, n_att, n_steps):
+def _simulate_ordering(printed, x0, par, opar, k1, k2, qd, f_tot, dt, n_att, n_steps):
     """Unfiltered backstepping (omega_d = 0, analytic omega_c_dot, as use_rate_filter=false) with the
     error q~ = q_d^-1 (x) q (corrected) or q (x) q_d^-1 (printed Eq. 19), hemisphere eta~ >= 0;
     attitude law, allocation and arm hold at 1 / (n_att dt), plant RK4 at dt. Returns q per step."""
@@ -186,7 +202,8 @@ def _simulate_ordering(printed, x0, par, k1, k2, qd, f_tot, dt, n_att, n_steps):
     kb = np.zeros((5, nx))
     f_cmd = np.zeros(n)
     tmp = np.zeros(2 * n)  # allocate's scratch: >= 2 n_rotors
-    wrench = np.zeros(4)
+    ws = np.zeros(WS_PAPER)
+    wrench = np.zeros(6)
     tau_j = np.zeros(2)
     dist = np.zeros(9)
     th_r = (x0[X_TH], x0[X_TH + 1])
@@ -210,20 +227,20 @@ def _simulate_ordering(printed, x0, par, k1, k2, qd, f_tot, dt, n_att, n_steps):
             th = (x[X_TH], x[X_TH + 1])
             thd = (x[X_THD], x[X_THD + 1])
             trig = arm_trig(th)
-            rho = arm_positions(trig, par)
-            J = inertia_total(trig, par, rho)
-            Jd = inertia_rate(inertia_partials(trig, par, rho, arm_position_partials(trig, par)), thd)
-            ta = arm_gravity_torque(rotmat(q), arm_com(par, rho), arm_mass(par), par[P_G])
+            rho = arm_positions(trig, opar)
+            J = inertia_total(trig, opar, rho)
+            Jd = inertia_rate(inertia_partials(trig, opar, rho, arm_position_partials(trig, opar)), thd)
+            ta = arm_gravity_torque(rotmat(q), arm_com(opar, rho), arm_mass(opar), opar[O_G])
             tau = backstepping_torque(e, w, wc, wc_dot, J, Jd, ta, k2, True, True)
-            wrench[0] = f_tot
-            wrench[1] = tau[0]
-            wrench[2] = tau[1]
-            wrench[3] = tau[2]
+            wrench[2] = f_tot  # body wrench [0, 0, f_tot, tau]
+            wrench[3] = tau[0]
+            wrench[4] = tau[1]
+            wrench[5] = tau[2]
             allocate(wrench, par, f_cmd, tmp)
-            a, b = computed_torque(th, thd, th_r, (0.0, 0.0), (0.0, 0.0), q, par, 100.0, 20.0)
+            a, b = oracle_computed_torque(th, thd, th_r, (0.0, 0.0), (0.0, 0.0), q, opar, 100.0, 20.0)
             tau_j[0] = a
             tau_j[1] = b
-        _rk4(x, f_cmd, tau_j, dist, par, dt, kb)
+        _rk4(x, f_cmd, tau_j, dist, par, dt, kb, ws)
         ok = True
         for i in range(nx):
             if not math.isfinite(x[i]):
@@ -262,7 +279,7 @@ def test_ordering_variant_loop_reproduces_the_package():
     tr = run_attitude(s, qd, 2.0)
     k1 = tuple(s.cpar[C_K1 : C_K1 + 3])
     k2 = tuple(s.cpar[C_K2 : C_K2 + 3])
-    ql = _simulate_ordering(False, s.x0, s.par, k1, k2, tuple(qd), hover_thrust(s.par), 0.001, 2, 2000)
+    ql = _simulate_ordering(False, s.x0, s.par, _opar(s), k1, k2, tuple(qd), hover_thrust(s.par), 0.001, 2, 2000)
     # measured bit-identical; 1e-12 leaves room for a compiler's different operation order only
     assert np.abs(ql - tr["x"][:, X_Q : X_Q + 4]).max() < 1e-12
 
@@ -277,7 +294,7 @@ def test_printed_eq19_ordering_does_not_reach_yaw_120(tilt):
     s = setup_of("backstepping", *UNFILTERED)
     k1 = tuple(s.cpar[C_K1 : C_K1 + 3])
     k2 = tuple(s.cpar[C_K2 : C_K2 + 3])
-    args = (s.x0, s.par, k1, k2, tuple(qd), hover_thrust(s.par), 0.001, 2, 10000)
+    args = (s.x0, s.par, _opar(s), k1, k2, tuple(qd), hover_thrust(s.par), 0.001, 2, 10000)
     t = np.arange(10001) * 0.001
     good = error_angle_deg(_simulate_ordering(False, *args), qd)
     assert good[t >= 8.0].max() < 0.5
@@ -324,8 +341,9 @@ def _attitude_rhs(setup, z, tau):
     dist[3:6] = tau
     dx = np.zeros_like(x)
     # uniform thrust: zero rotor torque (Eq. 7), so the torque acting is the law's alone
-    f = np.full(int(setup.par[P_N_ROT]), (setup.par[P_M_HEXA] + arm_mass(setup.par)) * 9.81 / 6)
-    paper_derivative(x, f, np.zeros(2), dist, setup.par, dx)
+    op = _opar(setup)
+    f = np.full(int(setup.par[P_N_ROT]), (op[O_M_HEXA] + arm_mass(op)) * 9.81 / 6)
+    paper_derivative(x, f, np.zeros(2), dist, setup.par, dx, np.zeros(WS_PAPER))
     w = z[3:6]
     return np.concatenate([0.5 * (x[X_Q] * w + np.cross(eps, w)), dx[X_W : X_W + 3]]), x
 
@@ -335,19 +353,19 @@ def _f_package(setup, z):
     x = _attitude_rhs(setup, z, np.zeros(3))[1]
     cst = np.zeros(N_CST)
     cst[S_QD_RAW : S_QD_RAW + 4] = IDENTITY
-    tau = np.array(attitude_torque(x, setup.mpar, setup.cpar, cst, np.zeros(96)))
+    tau = np.array(attitude_torque(x, setup.mpar, setup.cpar, cst, np.zeros(N_CONTROL_WS)))
     return _attitude_rhs(setup, z, tau)[0]
 
 
 def _ideal_torque(setup, x, wc, wc_dot):
     q = tuple(x[X_Q : X_Q + 4])
     qe = attitude_error(q, tuple(IDENTITY))
-    m = setup.mpar
+    m = _opar(setup)
     trig = arm_trig(tuple(x[X_TH : X_TH + 2]))
     rho = arm_positions(trig, m)
     J = inertia_total(trig, m, rho)
     zero = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # J_dot = 0: arm still
-    ta = arm_gravity_torque(rotmat(q), arm_com(m, rho), arm_mass(m), m[P_G])
+    ta = arm_gravity_torque(rotmat(q), arm_com(m, rho), arm_mass(m), m[O_G])
     k2 = tuple(setup.cpar[C_K2 : C_K2 + 3])
     return np.array(backstepping_torque(qe, tuple(x[X_W : X_W + 3]), wc, wc_dot, J, zero, ta, k2, True, True))
 

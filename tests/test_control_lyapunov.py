@@ -24,9 +24,10 @@ import numba
 import numpy as np
 import pytest
 
-from aeromanip.control.arm_control import computed_torque
 from aeromanip.control.attitude import attitude_error, backstepping_torque, virtual_rate, virtual_rate_derivative
 from aeromanip.model.arm import (
+    P_G,
+    P_M_HEXA,
     arm_com,
     arm_gravity_torque,
     arm_mass,
@@ -36,9 +37,11 @@ from aeromanip.model.arm import (
     inertia_partials,
     inertia_rate,
     inertia_total,
+    oracle_computed_torque,
+    oracle_params,
 )
-from aeromanip.model.layout import P_G, P_M_HEXA, X_Q, X_TH, X_THD, X_W
-from aeromanip.model.paper_plant import paper_derivative
+from aeromanip.model.layout import X_Q, X_TH, X_W, x_thd
+from aeromanip.model.paper_plant import WS_PAPER, paper_derivative
 from aeromanip.model.params import build_params, initial_state
 from aeromanip.quat import quat_from_axis_angle, rotmat
 from control_helpers import cfg_of
@@ -50,6 +53,9 @@ LAW_EXACT = 0  # Eq. 36 as corrected
 LAW_NO_JDOT = 1  # use_jdot=False: drops -Upsilon's J_dot omega_c and the 1/2 J_dot omega~ term
 LAW_NO_HALF_JDOT = 2  # drops only 1/2 J_dot omega~ (J_dot omega_c added back in the test)
 DURATION = 2.0
+X_THD = x_thd(2)  # the paper arm's two joints
+# The law's model (J_tot, J_dot, tau_arm, computed torque) is the 2-link closed form of
+# model/arm.py on its own parameters ``opar``; the plant is the general chain on ``par``.
 
 
 @numba.njit(cache=True)
@@ -110,17 +116,18 @@ def _arm_ref(t, arm):
 
 
 @numba.njit(cache=True)
-def _closed_loop_derivative(t, x, par, k1, k2, ref, arm, law, f_cmd, tau_j, dist, dx):
-    tau, qe, wc, wcd, J, Jd = _law(t, x, par, k1, k2, ref, law)
+def _closed_loop_derivative(t, x, par, opar, k1, k2, ref, arm, law, f_cmd, tau_j, dist, dx, ws):
+    tau, qe, wc, wcd, J, Jd = _law(t, x, opar, k1, k2, ref, law)
     r, rd, rdd = _arm_ref(t, arm)
     q = (x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])
-    a, b = computed_torque((x[X_TH], x[X_TH + 1]), (x[X_THD], x[X_THD + 1]), r, rd, rdd, q, par, 100.0, 20.0)
+    a, b = oracle_computed_torque((x[X_TH], x[X_TH + 1]), (x[X_THD], x[X_THD + 1]), r, rd, rdd, q, opar, 100.0,
+                                  20.0)
     tau_j[0] = a
     tau_j[1] = b
     dist[3] = tau[0]
     dist[4] = tau[1]
     dist[5] = tau[2]
-    paper_derivative(x, f_cmd, tau_j, dist, par, dx)
+    paper_derivative(x, f_cmd, tau_j, dist, par, dx, ws)
 
 
 @numba.njit(cache=True)
@@ -150,26 +157,27 @@ def _log_row(t, x, par, k1, k2, ref, law, row):
 
 
 @numba.njit(cache=True)
-def _simulate(x0, par, k1, k2, ref, arm, law, dt, n):
+def _simulate(x0, par, opar, k1, k2, ref, arm, law, dt, n):
     """Classical RK4 of the continuous closed loop; log rows (see _log_row) then the state."""
     nx = x0.shape[0]
     x = x0.copy()
     log = np.zeros((n + 1, 11 + nx))
     kb = np.zeros((4, nx))
-    f_cmd = np.full(6, (par[P_M_HEXA] + arm_mass(par)) * par[P_G] / 6.0)
+    f_cmd = np.full(6, (opar[P_M_HEXA] + arm_mass(opar)) * opar[P_G] / 6.0)
+    ws = np.zeros(WS_PAPER)
     tau_j = np.zeros(2)
     dist = np.zeros(9)
     for k in range(n + 1):
         t = k * dt
-        _log_row(t, x, par, k1, k2, ref, law, log[k])
+        _log_row(t, x, opar, k1, k2, ref, law, log[k])
         log[k, 11:] = x
         if k == n:
             break
         h = 0.5 * dt
-        _closed_loop_derivative(t, x, par, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[0])
-        _closed_loop_derivative(t + h, x + h * kb[0], par, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[1])
-        _closed_loop_derivative(t + h, x + h * kb[1], par, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[2])
-        _closed_loop_derivative(t + dt, x + dt * kb[2], par, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[3])
+        _closed_loop_derivative(t, x, par, opar, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[0], ws)
+        _closed_loop_derivative(t + h, x + h * kb[0], par, opar, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[1], ws)
+        _closed_loop_derivative(t + h, x + h * kb[1], par, opar, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[2], ws)
+        _closed_loop_derivative(t + dt, x + dt * kb[2], par, opar, k1, k2, ref, arm, law, f_cmd, tau_j, dist, kb[3], ws)
         x = x + dt / 6.0 * (kb[0] + 2.0 * kb[1] + 2.0 * kb[2] + kb[3])
         x[X_Q : X_Q + 4] /= math.sqrt(x[X_Q] ** 2 + x[X_Q + 1] ** 2 + x[X_Q + 2] ** 2 + x[X_Q + 3] ** 2)
     return log
@@ -178,6 +186,7 @@ def _simulate(x0, par, k1, k2, ref, arm, law, dt, n):
 def _problem():
     """Plant parameters, initial state and references (deterministic)."""
     par = build_params(cfg_of(*EXACT_PLANT))
+    opar = oracle_params(cfg_of(*EXACT_PLANT))
     axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
     ref = np.array([axis[0], axis[1], axis[2], 0.6, 3.0])  # 0.6 rad amplitude at 3 rad/s
     arm = np.array([-0.6, 1.2, 0.9, -1.1, 2 * np.pi * 1.2])  # +-52 deg / +-63 deg at 1.2 Hz
@@ -190,7 +199,7 @@ def _problem():
     qe0 = attitude_error(tuple(x0[X_Q : X_Q + 4]), (1.0, 0.0, 0.0, 0.0))
     wc0 = np.array(virtual_rate(qe0, tuple(axis * ref[3] * ref[4]), K1))
     x0[X_W : X_W + 3] = wc0 + np.array([0.5, -0.8, 1.0])
-    return x0, par, ref, arm
+    return x0, par, opar, ref, arm
 
 
 _CACHE: dict = {}
@@ -199,8 +208,8 @@ _CACHE: dict = {}
 def _run(law: int, dt: float) -> np.ndarray:
     key = (law, dt)
     if key not in _CACHE:
-        x0, par, ref, arm = _problem()
-        _CACHE[key] = _simulate(x0, par, K1, K2, ref, arm, law, dt, int(round(DURATION / dt)))
+        x0, par, opar, ref, arm = _problem()
+        _CACHE[key] = _simulate(x0, par, opar, K1, K2, ref, arm, law, dt, int(round(DURATION / dt)))
     return _CACHE[key]
 
 

@@ -293,7 +293,7 @@ def test_allocate_keeps_collective_thrust_when_torque_saturates():
     for _ in range(500):
         f_tot = rng.uniform(n * lo + 1.0, n * hi - 1.0)
         tau = rng.normal(size=3) * rng.choice([0.05, 1.0, 20.0, 200.0])
-        flags = allocate(np.array([f_tot, *tau]), par, f, tmp)
+        flags = allocate(np.array([0.0, 0.0, f_tot, *tau]), par, f, tmp)
         assert f.min() >= lo - 1e-12 and f.max() <= hi + 1e-12
         w = B @ f
         assert w[0] == pytest.approx(f_tot, abs=1e-9)  # collective kept, saturated or not

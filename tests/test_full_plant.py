@@ -8,37 +8,40 @@ import pytest
 
 from aeromanip.model import arm as A
 from aeromanip.model import layout as L
-from aeromanip.model.full_plant import N_GEN, WS_FULL, assemble, full_derivative
-from aeromanip.model.paper_plant import N_DIST, paper_derivative
+from aeromanip.model.full_plant import FW_M, FW_R, WS_FULL, assemble, full_derivative
+from aeromanip.model.paper_plant import N_DIST, WS_PAPER, paper_derivative
 from aeromanip.model.params import build_params
 from aeromanip.model.properties import mass_properties
 from aeromanip.quat import rotmat
 from aeromanip.sim.integrator import make_rk4_buffer, rollout_constant
 from aeromanip.sim.plants import PLANT_FULL
-from helpers import cfg_of, rot_x, skew
+from helpers import cfg_of, opar_of, rot_x, skew
+
+X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle: 2 joints, then the rotors
 
 FREE = ("environment.gravity=0", "drag.linear=0", "drag.angular=0", "rotors.time_constant=0")
 
 
 def _bodies(x: np.ndarray, par: np.ndarray):
     """Every body's mass, CoM position and velocity (world), inertia (world axes) and angular
-    velocity (world): an independent kinematic description of the tree, in numpy."""
+    velocity (world): an independent kinematic description of the tree, in numpy (``par``: the
+    2-link oracle's parameters, model/arm.py)."""
     R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
     p, v, w = x[L.X_P : L.X_P + 3], x[L.X_V : L.X_V + 3], x[L.X_W : L.X_W + 3]
     t1, t2 = x[L.X_TH : L.X_TH + 2]
-    d1, d2 = x[L.X_THD : L.X_THD + 2]
-    l1, l2, lc1, lc2 = par[L.P_L1], par[L.P_L2], par[L.P_LC1], par[L.P_LC2]
-    r0 = par[L.P_PIVOT : L.P_PIVOT + 3]
+    d1, d2 = x[X_THD : X_THD + 2]
+    l1, l2, lc1, lc2 = par[A.P_L1], par[A.P_L2], par[A.P_LC1], par[A.P_LC2]
+    r0 = par[A.P_PIVOT : A.P_PIVOT + 3]
     u = lambda a: np.array([0.0, np.cos(a), np.sin(a)])  # noqa: E731
     du = lambda a: np.array([0.0, -np.sin(a), np.cos(a)])  # noqa: E731
     pts = [
-        (par[L.P_M1], r0 + lc1 * u(t1), lc1 * du(t1) * d1, par[L.P_JC1 : L.P_JC1 + 3], t1, d1),
-        (par[L.P_M2], r0 + l1 * u(t1) + lc2 * u(t1 + t2), l1 * du(t1) * d1 + lc2 * du(t1 + t2) * (d1 + d2),
-         par[L.P_JC2 : L.P_JC2 + 3], t1 + t2, d1 + d2),
-        (par[L.P_M_LOAD], r0 + l1 * u(t1) + l2 * u(t1 + t2), l1 * du(t1) * d1 + l2 * du(t1 + t2) * (d1 + d2),
+        (par[A.P_M1], r0 + lc1 * u(t1), lc1 * du(t1) * d1, par[A.P_JC1 : A.P_JC1 + 3], t1, d1),
+        (par[A.P_M2], r0 + l1 * u(t1) + lc2 * u(t1 + t2), l1 * du(t1) * d1 + lc2 * du(t1 + t2) * (d1 + d2),
+         par[A.P_JC2 : A.P_JC2 + 3], t1 + t2, d1 + d2),
+        (par[A.P_M_LOAD], r0 + l1 * u(t1) + l2 * u(t1 + t2), l1 * du(t1) * d1 + l2 * du(t1 + t2) * (d1 + d2),
          np.zeros(3), t1 + t2, d1 + d2),
     ]
-    out = [(par[L.P_M_HEXA], p, v, R @ par[L.P_J_HEXA : L.P_J_HEXA + 9].reshape(3, 3) @ R.T, R @ w)]
+    out = [(par[A.P_M_HEXA], p, v, R @ par[A.P_J_HEXA : A.P_J_HEXA + 9].reshape(3, 3) @ R.T, R @ w)]
     for m, rho, rho_dot, jc, a, adot in pts:
         Ib = R @ rot_x(a) @ np.diag(jc) @ rot_x(a).T @ R.T
         out.append((m, p + R @ rho, v + R @ (np.cross(w, rho) + rho_dot), Ib, R @ (w + np.array([adot, 0, 0]))))
@@ -56,23 +59,23 @@ def momenta(x: np.ndarray, par: np.ndarray):
 
 
 def _random_state(rng, par, n=6) -> np.ndarray:
-    x = np.zeros(L.state_size(n))
+    x = np.zeros(L.state_size(n, 2))
     x[L.X_P : L.X_P + 3] = rng.normal(size=3)
     x[L.X_V : L.X_V + 3] = rng.normal(size=3)
     q = rng.normal(size=4)
     x[L.X_Q : L.X_Q + 4] = q / np.linalg.norm(q)
     x[L.X_W : L.X_W + 3] = rng.normal(size=3)
     x[L.X_TH : L.X_TH + 2] = rng.uniform(-np.pi, np.pi, 2)
-    x[L.X_THD : L.X_THD + 2] = rng.normal(scale=2.0, size=2)
+    x[X_THD : X_THD + 2] = rng.normal(scale=2.0, size=2)
     return x
 
 
-def _drifts(x0, par, dt, T=2.0):
+def _drifts(x0, par, opar, dt, T=2.0):
     x = x0.copy()
-    P0, H0, T0 = momenta(x, par)
+    P0, H0, T0 = momenta(x, opar)
     kb = make_rk4_buffer(x.size)
     rollout_constant(PLANT_FULL, x, np.zeros(6), np.zeros(2), np.zeros(N_DIST), par, dt, int(round(T / dt)), kb)
-    P1, H1, T1 = momenta(x, par)
+    P1, H1, T1 = momenta(x, opar)
     return np.array([np.abs(P1 - P0).max(), np.abs(H1 - H0).max(), abs(T1 - T0) / T0])
 
 
@@ -84,11 +87,12 @@ def test_free_tree_conserves_momentum_and_energy(load):
     measured ratios 15.9-16.1). A missing relative-momentum or coupling term would leave a drift
     that does not shrink with dt."""
     par = build_params(cfg_of(*FREE), load_attached=load)
+    opar = opar_of(*FREE, load=load)
     rng = np.random.default_rng(11)
     for _ in range(2):
         x = _random_state(rng, par)
-        d1 = _drifts(x, par, 1e-3)
-        d2 = _drifts(x, par, 5e-4)
+        d1 = _drifts(x, par, opar, 1e-3)
+        d2 = _drifts(x, par, opar, 5e-4)
         assert d1.max() < 1e-8
         assert np.all((d1 / d2 > 12.0) & (d1 / d2 < 20.0))
 
@@ -97,17 +101,18 @@ def test_joint_torques_change_energy_by_their_work_and_keep_momentum():
     """Joint torques are internal: momenta stay; kinetic energy changes by int tau . theta_dot dt
     (trapezoid over the RK4 steps: error O(dt^2) of the work, here < 1e-6 relative)."""
     par = build_params(cfg_of(*FREE), load_attached=True)
+    opar = opar_of(*FREE, load=True)
     x = _random_state(np.random.default_rng(3), par)
     tau = np.array([0.8, -0.5])
-    P0, H0, T0 = momenta(x, par)
+    P0, H0, T0 = momenta(x, opar)
     kb = make_rk4_buffer(x.size)
     work = 0.0
     dt = 1e-4
     for _ in range(5000):
-        p0 = tau @ x[L.X_THD : L.X_THD + 2]
+        p0 = tau @ x[X_THD : X_THD + 2]
         rollout_constant(PLANT_FULL, x, np.zeros(6), tau, np.zeros(N_DIST), par, dt, 1, kb)
-        work += 0.5 * dt * (p0 + tau @ x[L.X_THD : L.X_THD + 2])
-    P1, H1, T1 = momenta(x, par)
+        work += 0.5 * dt * (p0 + tau @ x[X_THD : X_THD + 2])
+    P1, H1, T1 = momenta(x, opar)
     assert np.abs(P1 - P0).max() < 1e-10
     assert np.abs(H1 - H0).max() < 1e-10
     assert abs((T1 - T0) - work) < 1e-6 * max(abs(work), T0)
@@ -120,14 +125,15 @@ def test_static_hover_is_an_exact_equilibrium(theta_deg):
     the arm's gravity moments (arm_bias at rest) hold every body still: dx = 0 to rounding."""
     cfg = cfg_of("drag.linear=0", "drag.angular=0", "rotors.time_constant=0")
     par = build_params(cfg, load_attached=True)
+    opar = A.oracle_params(cfg, load_attached=True)
     th = np.radians(theta_deg)
     mp = mass_properties(cfg, th, load_attached=True)
-    x = np.zeros(L.state_size(6))
+    x = np.zeros(L.state_size(6, 2))
     x[L.X_Q] = 1.0
     x[L.X_TH : L.X_TH + 2] = th
     trig = A.arm_trig(th)
-    tau_j = np.array(A.arm_bias(trig, (0.0, 0.0), A.gravity_in_body(np.eye(3), par[L.P_G]), par,
-                                A.arm_position_partials(trig, par)))
+    tau_j = np.array(A.arm_bias(trig, (0.0, 0.0), A.gravity_in_body(np.eye(3), opar[A.P_G]), opar,
+                                A.arm_position_partials(trig, opar)))
     dx = np.zeros_like(x)
     full_derivative(x, mp.hover_thrust_per_rotor, tau_j, np.zeros(N_DIST), par, dx, np.zeros(WS_FULL))
     assert mp.hover_feasible
@@ -140,21 +146,22 @@ def test_mass_matrix_blocks_are_the_papers_quantities():
     rng = np.random.default_rng(5)
     for load in (False, True):
         par = build_params(cfg_of(), load_attached=load)
+        opar = opar_of(load=load)
+        ws = np.zeros(WS_FULL)
         for _ in range(10):
             x = _random_state(rng, par)
-            M = np.zeros(N_GEN * N_GEN)
-            r = np.zeros(N_GEN)
-            assemble(x, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0), np.zeros(N_DIST), par, M, r)
-            M = M.reshape(N_GEN, N_GEN)
+            assemble(x, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), np.zeros(2), np.zeros(N_DIST), par, ws)
+            M = ws[FW_M : FW_M + 64].reshape(8, 8).copy()
+            assert np.all(np.isfinite(ws[FW_R : FW_R + 8]))
             trig = A.arm_trig(x[L.X_TH : L.X_TH + 2])
-            rho = A.arm_positions(trig, par)
-            m_t = A.arm_mass(par)
-            zeta = np.array(A.arm_com(par, rho))
+            rho = A.arm_positions(trig, opar)
+            m_t = A.arm_mass(opar)
+            zeta = np.array(A.arm_com(opar, rho))
             np.testing.assert_allclose(M, M.T, atol=1e-15)
-            np.testing.assert_allclose(M[3:6, 3:6], np.array(A.inertia_total(trig, par, rho)), atol=1e-14)
-            np.testing.assert_allclose(M[0:3, 0:3], (par[L.P_M_HEXA] + m_t) * np.eye(3), atol=1e-14)
+            np.testing.assert_allclose(M[3:6, 3:6], np.array(A.inertia_total(trig, opar, rho)), atol=1e-14)
+            np.testing.assert_allclose(M[0:3, 0:3], (opar[A.P_M_HEXA] + m_t) * np.eye(3), atol=1e-14)
             np.testing.assert_allclose(M[0:3, 3:6], -m_t * skew(zeta), atol=1e-14)
-            m11, m12, m22 = A.arm_mass_matrix(trig, par)
+            m11, m12, m22 = A.arm_mass_matrix(trig, opar)
             np.testing.assert_allclose(M[6:8, 6:8], [[m11, m12], [m12, m22]], atol=1e-14)
             assert np.linalg.eigvalsh(M).min() > 0
 
@@ -168,19 +175,20 @@ def test_paper_plant_misses_the_arms_reaction_when_the_arm_accelerates():
     coupling, which vanishes when the body does not accelerate (level hover trim)."""
     cfg = cfg_of("drag.linear=0", "drag.angular=0", "rotors.time_constant=0")
     par = build_params(cfg)
+    opar = A.oracle_params(cfg)
     th = np.radians((0.0, 0.0))
     mp = mass_properties(cfg, th)
-    x = np.zeros(L.state_size(6))
+    x = np.zeros(L.state_size(6, 2))
     x[L.X_Q] = 1.0
     x[L.X_TH : L.X_TH + 2] = th
     trig = A.arm_trig(th)
-    hold = np.array(A.arm_bias(trig, (0.0, 0.0), A.gravity_in_body(np.eye(3), par[L.P_G]), par,
-                               A.arm_position_partials(trig, par)))
+    hold = np.array(A.arm_bias(trig, (0.0, 0.0), A.gravity_in_body(np.eye(3), opar[A.P_G]), opar,
+                               A.arm_position_partials(trig, opar)))
     dxf, dxp = np.zeros_like(x), np.zeros_like(x)
     for extra, expect_gap in ((0.0, False), (2.0, True)):
         tau_j = hold + np.array([extra, 0.0])
         full_derivative(x, mp.hover_thrust_per_rotor, tau_j, np.zeros(N_DIST), par, dxf, np.zeros(WS_FULL))
-        paper_derivative(x, mp.hover_thrust_per_rotor, tau_j, np.zeros(N_DIST), par, dxp)
+        paper_derivative(x, mp.hover_thrust_per_rotor, tau_j, np.zeros(N_DIST), par, dxp, np.zeros(WS_PAPER))
         gap = abs(dxf[L.X_W] - dxp[L.X_W])
         if expect_gap:
             assert gap > 1.0

@@ -11,6 +11,8 @@ from aeromanip.model.params import euler_to_quat
 from aeromanip.sim.integrator import make_rk4_buffer, rk4_step, rollout_constant, rollout_open_loop
 from helpers import NO_DRAG, PLANT, deriv, make_state, par_of, simulate, world_momentum
 
+X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle: 2 joints, then the rotors
+
 F_CMD = np.array([5.0, 7.0, 6.0, 8.0, 4.0, 6.5])  # N, inside [0, 12.1]: no clipping kink
 TAU_J = np.array([0.1, -0.05])  # N m, well inside the 4 N m limit
 
@@ -20,7 +22,7 @@ def smooth_state() -> np.ndarray:
     joint torques (joint rates stay below ~5 rad/s over 1 s), thrust lag active (each rotor
     starts 1 N away from its command)."""
     x = make_state(q=euler_to_quat(0.3, -0.2, 0.5), w=(1.0, -0.8, 0.6), theta=(-1.2, 0.3), thd=(0.5, -0.5), f=0.0)
-    x[L.X_F :] = F_CMD + np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+    x[X_F :] = F_CMD + np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
     return x
 
 
@@ -112,7 +114,7 @@ def test_no_lag_step_sets_thrust_state_to_clipped_command(dt):
     x = smooth_state()
     f_cmd = np.array([-3.0, 5.0, 20.0, 12.1, 0.0, 6.0])
     rk4_step(PLANT, x, f_cmd, TAU_J, np.zeros(N_DIST), par, dt, make_rk4_buffer(x.size))
-    np.testing.assert_array_equal(x[L.X_F :], np.clip(f_cmd, 0.0, 12.1))
+    np.testing.assert_array_equal(x[X_F :], np.clip(f_cmd, 0.0, 12.1))
 
 
 CACHE_SCRIPT = """

@@ -62,11 +62,14 @@ def test_views_name_the_fields_and_write_through():
 
 def test_the_constants_keep_their_values():
     # the numbers the compiled code and stored results were built with
-    assert (L.X_P, L.X_V, L.X_Q, L.X_W, L.X_TH, L.X_THD, L.X_F, L.N_RIGID) == (0, 3, 6, 10, 13, 15, 17, 17)
-    assert (L.P_M_LOAD, L.P_TAU_J_MAX, L.P_ROT_POS, L.P_ROT_SPIN, L.P_ALLOC, L.P_ALLOC_PINV, L.N_PAR) == (
-        26, 27, 36, 72, 84, 132, 180)
+    assert (L.X_P, L.X_V, L.X_Q, L.X_W, L.X_TH, L.N_RIGID) == (0, 3, 6, 10, 13, 13)
+    # the joints are a run-time size: theta_dot and the rotors follow them (paper: 15 and 17, as before)
+    assert (L.x_thd(2), L.x_rotor(2), L.x_thd(0), L.x_rotor(6)) == (15, 17, 13, 25)
+    assert L.state_size(6, 2) == 23 and L.state_size(4, 0) == 17
+    assert (L.P_M_LOAD, L.P_ROT_POS, L.P_ROT_DIR, L.P_ROT_SPIN, L.P_ALLOC, L.P_ALLOC_PINV, L.P_CHAIN, L.N_PAR) == (
+        11, 19, 55, 91, 103, 175, 247, 703)  # 703 = 247 + CHAIN_SIZE (the chain block is last)
     assert (C.C_K1, C.C_PHI_RATE, C.C_DT_POS, C.N_CPAR) == (15, 41, 54, 55)
-    assert (C.S_QD, C.S_QD_RAW, C.S_FTOT, C.S_THDD_REF, C.N_CST) == (9, 19, 23, 25, 27)
+    assert (C.S_QD, C.S_QD_RAW, C.S_FTOT, C.S_THDD_REF, C.N_CST) == (9, 19, 23, 25, 33)
     assert (S.SV_NOISE, S.SV_WIND, S.SV_SEED, S.SV_COS_TILT_LIMIT, S.N_SV) == (15, 21, 26, 32, 33)
     assert (S.M_STATUS, S.M_MAX_TILT, S.M_MAX_THRUST_ACT, S.N_METRICS) == (0, 6, 13, 14)
     assert all(isinstance(getattr(m, k), int) for m in (L, C, S) for k in vars(m) if k[:2] in ("X_", "P_", "C_",
@@ -74,25 +77,33 @@ def test_the_constants_keep_their_values():
 
 
 def test_the_plant_disturbance_constants_equal_the_declaration():
-    # paper_plant.py still types its D_* by hand
+    # paper_plant.py re-exports the declaration's D_*
     assert (paper_plant.D_FORCE, paper_plant.D_TORQUE, paper_plant.D_WIND, paper_plant.N_DIST) == (
         L.D_FORCE, L.D_TORQUE, L.D_WIND, L.N_DIST)
 
 
 def test_the_compiled_log_writer_offsets_match_the_declaration():
-    # _write_log_row adds nx to the offsets after x and nx + n_rotors to those after f_cmd
+    # _write_log_row adds nx to the offsets after x, nx + n_rotors to tau_j's and
+    # nx + n_rotors + n_joints to those after tau_j
     for f in SL.LOG_ROW.fields:
-        expect = {"t": (), "x": (), "f_cmd": ("nx",)}.get(f.name, ("n_rotors", "nx"))
+        expect = {"t": (), "x": (), "f_cmd": ("nx",), "tau_j": ("n_rotors", "nx")}.get(
+            f.name, ("n_joints", "n_rotors", "nx"))
         assert SL.LOG_ROW.after(f.name) == expect, f.name
     assert S.log_layout(23, 6)["wind"] == slice(51, 54)
     assert S.log_width(23, 6) == 54
+    # no arm, four rotors: x has 17 entries, no joint torques
+    assert S.log_layout(17, 4)["tau_j"] == slice(22, 22) and S.log_width(17, 4) == 44
+    with pytest.raises(ValueError):
+        S.log_layout(18, 4)
 
 
 def test_the_work_scratch_has_constant_offsets_and_room_for_every_vehicle():
     assert SL.WORK.runtime_sizes == ()
-    assert S.work_size(L.MAX_ROTORS, L.state_size(L.MAX_ROTORS)) == SL.WORK.size()
+    assert S.work_size(L.MAX_ROTORS, L.state_size(L.MAX_ROTORS, L.MAX_JOINTS)) == SL.WORK.size()
     with pytest.raises(ValueError):
-        S.work_size(L.MAX_ROTORS + 1, L.state_size(L.MAX_ROTORS + 1))
+        S.work_size(L.MAX_ROTORS + 1, L.state_size(L.MAX_ROTORS + 1, 0))
+    with pytest.raises(ValueError):
+        S.work_size(L.MAX_ROTORS, L.state_size(L.MAX_ROTORS, L.MAX_JOINTS + 1))
 
 
 def test_every_dataset_name_is_unique():

@@ -8,10 +8,11 @@ import pytest
 
 from aeromanip.model import arm as A
 from aeromanip.model import layout as L
+from aeromanip.model.chain import chain_torque_sat
 from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND, N_DIST
-from aeromanip.model.params import euler_to_quat, initial_state
+from aeromanip.model.params import chain_of, euler_to_quat, initial_state
 from aeromanip.model.properties import mass_properties
-from aeromanip.model.rotors import rotor_wrench
+from aeromanip.model.rotors import allocation_matrix, hexacopter_positions, rotor_wrench
 from aeromanip.quat import quat_mul, rotmat
 from helpers import (
     NO_DRAG,
@@ -20,6 +21,7 @@ from helpers import (
     deriv,
     kinetic_energy,
     make_state,
+    opar_of,
     par_of,
     random_unit_quats,
     simulate,
@@ -27,6 +29,7 @@ from helpers import (
 )
 
 G = 9.81
+X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle's state: 2 joints, then the rotors
 POSES = [(0.0, 0.0), np.radians([-80.0, 164.0]), (-np.pi / 2, 0.0), (0.3, -0.7), (-1.2, 0.9), (2.5, 1.0)]
 
 
@@ -58,6 +61,7 @@ def test_exact_hover_equilibrium(pose, load):
     bound asked for (a wrong sign of tau_arm alone would give omega_dot ~ 10 rad/s^2)."""
     cfg = cfg_of()
     par = par_of(load=load)
+    opar = opar_of(load=load)
     theta = np.asarray(POSES[pose], dtype=float)
     mp = mass_properties(cfg, theta, load_attached=load)
     assert mp.hover_feasible
@@ -66,15 +70,15 @@ def test_exact_hover_equilibrium(pose, load):
     for yaw in (0.0, 0.7):
         q = qz(yaw)
         x = make_state(p=(0.3, -0.2, 1.0), q=q, theta=theta, f=0.0)
-        x[L.X_F :] = f_h
-        dx = deriv(x, f_h, gravity_compensation(theta, q, par), par)
+        x[X_F :] = f_h
+        dx = deriv(x, f_h, gravity_compensation(theta, q, opar), par)
         np.testing.assert_allclose(dx, 0.0, rtol=0, atol=1e-12)
     # negative control at the stretched pose: equal thrusts leave the arm's torque unbalanced,
     # and the vehicle rolls toward the arm, J omega_dot = tau_arm (here tau_x < 0)
     if pose == 0:
         assert np.ptp(f_h) > 1.0
-        x[L.X_F :] = f_h.mean()
-        dx = deriv(x, x[L.X_F :], gravity_compensation(theta, q, par), par)
+        x[X_F :] = f_h.mean()
+        dx = deriv(x, x[X_F :], gravity_compensation(theta, q, opar), par)
         wdot = dx[L.X_W : L.X_W + 3]
         np.testing.assert_allclose(J_of(x, par) @ wdot, mp.tau_arm, rtol=1e-12, atol=1e-12)
         assert wdot[0] < -5.0
@@ -83,11 +87,14 @@ def test_exact_hover_equilibrium(pose, load):
 def test_initial_state_of_the_config_is_in_hover_weight_balance():
     cfg = cfg_of(*NO_DRAG)
     par = par_of(*NO_DRAG)
+    opar = opar_of(*NO_DRAG)
     x = initial_state(cfg, par)
-    ft, _ = rotor_wrench(x, par, L.X_F)
-    m_tot = par[L.P_M_HEXA] + A.arm_mass(par)
+    F, _ = rotor_wrench(x, par, X_F)
+    ft = F[2]
+    assert F[0] == 0.0 and F[1] == 0.0
+    m_tot = opar[A.P_M_HEXA] + A.arm_mass(opar)
     assert ft == pytest.approx(m_tot * G, rel=1e-15)
-    dx = deriv(x, x[L.X_F :], np.zeros(2), par)
+    dx = deriv(x, x[X_F :], np.zeros(2), par)
     assert abs(dx[L.X_V + 2]) < 1e-14  # vertical balance (the arm torque is not trimmed here)
 
 
@@ -113,7 +120,7 @@ def test_free_fall(load):
         dx = deriv(x, np.zeros(6), rng.normal(size=2), par)
         np.testing.assert_allclose(dx[L.X_V : L.X_V + 3], [0.0, 0.0, -G], rtol=0, atol=1e-15)
         np.testing.assert_array_equal(dx[L.X_P : L.X_P + 3], x[L.X_V : L.X_V + 3])
-        np.testing.assert_array_equal(dx[L.X_F :], 0.0)  # thrust state stays at the 0 command
+        np.testing.assert_array_equal(dx[X_F :], 0.0)  # thrust state stays at the 0 command
 
 
 TORQUE_FREE = ("environment.gravity=0", "rotors.time_constant=0", "rotors.thrust_min=0", *NO_DRAG)
@@ -149,6 +156,7 @@ def test_moving_arm_conserves_world_momentum_but_not_energy():
     world momentum R J omega is conserved even while J changes. The energy is not:
     d/dt (1/2 omega^T J omega) = -1/2 omega^T J_dot omega. Both are checked along the run."""
     par = par_of(*TORQUE_FREE)
+    opar = opar_of(*TORQUE_FREE)
     x0 = tumbling_state((0.4, -0.9), (0.8, -1.0))
     tau_j = np.array([0.02, -0.01])  # moves the arm by ~3 rad at joint rates below ~4 rad/s
     dt, every = 1e-3, 10
@@ -161,8 +169,8 @@ def test_moving_arm_conserves_world_momentum_but_not_energy():
     assert np.ptp(E) / E[0] > 0.05  # energy is not conserved: a >5 % swing
 
     def edot(x):
-        trig, rho, drho = arm_state(x[L.X_TH : L.X_TH + 2], par)
-        Jdot = np.array(A.inertia_rate(A.inertia_partials(trig, par, rho, drho), x[L.X_THD : L.X_THD + 2]))
+        trig, rho, drho = arm_state(x[L.X_TH : L.X_TH + 2], opar)
+        Jdot = np.array(A.inertia_rate(A.inertia_partials(trig, opar, rho, drho), x[X_THD : X_THD + 2]))
         w = x[L.X_W : L.X_W + 3]
         return -0.5 * w @ Jdot @ w
 
@@ -184,8 +192,9 @@ def test_rotational_and_translational_equations_at_random_states():
     analytic D_theta J (not inertia_rate_times, which the plant uses) and tau from B f."""
     cfg = cfg_of()
     par = par_of(load=True)
+    opar = opar_of(load=True)
     rng = np.random.default_rng(41)
-    m_tot = par[L.P_M_HEXA] + A.arm_mass(par)
+    m_tot = opar[A.P_M_HEXA] + A.arm_mass(opar)
     for q in random_unit_quats(rng, 20):
         x = make_state(
             v=rng.normal(size=3),
@@ -195,22 +204,23 @@ def test_rotational_and_translational_equations_at_random_states():
             thd=rng.normal(size=2),
             f=0.0,
         )
-        x[L.X_F :] = rng.uniform(0, 12.1, size=6)
+        x[X_F :] = rng.uniform(0, 12.1, size=6)
         dist = rng.normal(size=N_DIST)
         dx = deriv(x, rng.uniform(0, 12.1, 6), rng.normal(size=2), par, dist)
         R = np.array(rotmat(q))
-        B = par[L.P_ALLOC : L.P_ALLOC + 4 * L.MAX_ROTORS].reshape(4, -1)[:, :6]
-        wrench = B @ x[L.X_F :]
+        B = allocation_matrix(hexacopter_positions(cfg.rotors.radius, cfg.rotors.angles_deg), cfg.rotors.spin,
+                              cfg.rotors.yaw_moment_coefficient)  # Eq. 7 from the geometry
+        wrench = B @ x[X_F :]
         v = x[L.X_V : L.X_V + 3]
         lhs = m_tot * dx[L.X_V : L.X_V + 3]
         drag = -cfg.drag.linear * (v - dist[D_WIND : D_WIND + 3])
         rhs = -m_tot * G * np.array([0, 0, 1]) + R @ [0, 0, wrench[0]] + drag + dist[D_FORCE : D_FORCE + 3]
         np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-12)
-        trig, rho, drho = arm_state(x[L.X_TH : L.X_TH + 2], par)
-        J = np.array(A.inertia_total(trig, par, rho))
-        Jdot = np.array(A.inertia_rate(A.inertia_partials(trig, par, rho, drho), x[L.X_THD : L.X_THD + 2]))
+        trig, rho, drho = arm_state(x[L.X_TH : L.X_TH + 2], opar)
+        J = np.array(A.inertia_total(trig, opar, rho))
+        Jdot = np.array(A.inertia_rate(A.inertia_partials(trig, opar, rho, drho), x[X_THD : X_THD + 2]))
         w = x[L.X_W : L.X_W + 3]
-        tau_arm = np.array(A.arm_gravity_torque(R, A.arm_com(par, rho), A.arm_mass(par), G))
+        tau_arm = np.array(A.arm_gravity_torque(R, A.arm_com(opar, rho), A.arm_mass(opar), G))
         rhs = -np.cross(w, J @ w) + wrench[1:] + tau_arm - cfg.drag.angular * w + dist[D_TORQUE : D_TORQUE + 3]
         np.testing.assert_allclose(J @ dx[L.X_W : L.X_W + 3] + Jdot @ w, rhs, rtol=0, atol=1e-12)
         # quaternion kinematics q_dot = 1/2 q (x) [0, w]
@@ -230,18 +240,18 @@ def test_rotor_lag_is_first_order_with_20ms():
     f_cmd = np.array([9.0, 20.0, -4.0, 0.0, 5.0, 2.0])
     f_c = np.clip(f_cmd, 0.0, 12.1)
     x0 = make_state(q=(1, 0, 0, 0), f=0.0)
-    x0[L.X_F :] = f0
+    x0[X_F :] = f0
     dx = deriv(x0, f_cmd, np.zeros(2), par)
-    np.testing.assert_allclose(dx[L.X_F :], (f_c - f0) / 0.02, rtol=1e-15)
+    np.testing.assert_allclose(dx[X_F :], (f_c - f0) / 0.02, rtol=1e-15)
     traj = simulate(x0, f_cmd, np.zeros(2), par, 1e-3, 100, record_every=1)
     t = np.arange(101) * 1e-3
     expected = f_c + (f0 - f_c) * np.exp(-t[:, None] / 0.02)
-    np.testing.assert_allclose(traj[:, L.X_F :], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(traj[:, X_F :], expected, rtol=0, atol=1e-6)
     # one time constant: 63.2 % of the step done
-    np.testing.assert_allclose((traj[20, L.X_F :] - f0)[f_c != f0] / (f_c - f0)[f_c != f0], 1 - np.exp(-1), atol=1e-8)
+    np.testing.assert_allclose((traj[20, X_F :] - f0)[f_c != f0] / (f_c - f0)[f_c != f0], 1 - np.exp(-1), atol=1e-8)
     # the lagged state, not the command, produces the wrench: hover state, zero command
     x = make_state(f=0.0)
-    x[L.X_F :] = 3.7 * G / 6
+    x[X_F :] = 3.7 * G / 6
     dx = deriv(x, np.zeros(6), np.zeros(2), par_of(*NO_DRAG))
     assert abs(dx[L.X_V + 2]) < 1e-14
 
@@ -251,35 +261,37 @@ def test_no_lag_thrust_equals_clipped_command():
     f_cmd = np.array([9.0, 20.0, -4.0, 0.0, 5.0, 2.0])
     x = make_state(f=1.0)
     dx = deriv(x, f_cmd, np.zeros(2), par)
-    np.testing.assert_array_equal(dx[L.X_F :], 0.0)
+    np.testing.assert_array_equal(dx[X_F :], 0.0)
     # level and at rest: v_z_dot = sum clip(f_cmd) / m_tot - g, the state's 1 N ignored
     assert dx[L.X_V + 2] == pytest.approx(np.clip(f_cmd, 0.0, 12.1).sum() / 3.7 - G, abs=1e-14)
     x1 = simulate(x, f_cmd, np.zeros(2), par, 1e-3, 1)
-    np.testing.assert_array_equal(x1[L.X_F :], np.clip(f_cmd, 0.0, 12.1))
+    np.testing.assert_array_equal(x1[X_F :], np.clip(f_cmd, 0.0, 12.1))
 
 
 def test_joint_torque_saturation():
     """|tau_j| is limited to arm.torque_limit = 4 N m per joint; inside the limit the joint
     accelerations obey M(theta) theta_dd = tau - bias, so M (a(tau_a) - a(tau_b)) = tau_a - tau_b."""
     par = par_of()
-    assert tuple(par[L.P_TAU_J_MAX : L.P_TAU_J_MAX + 2]) == (4.0, 4.0)
+    opar = opar_of()
+    assert tuple(opar[A.P_TAU_J_MAX : A.P_TAU_J_MAX + 2]) == (4.0, 4.0)
+    assert [chain_torque_sat(chain_of(par), k, 1e3) for k in range(2)] == [4.0, 4.0]
     rng = np.random.default_rng(42)
     for q in random_unit_quats(rng, 10):
         theta = rng.uniform(-3, 3, 2)
         x = make_state(q=q, w=rng.normal(size=3), theta=theta, thd=rng.normal(size=2), f=5.0)
 
         def acc(tau, x=x):
-            return deriv(x, np.full(6, 5.0), tau, par)[L.X_THD : L.X_THD + 2]
+            return deriv(x, np.full(6, 5.0), tau, par)[X_THD : X_THD + 2]
 
         np.testing.assert_array_equal(acc([10.0, -7.0]), acc([4.0, -4.0]))
         np.testing.assert_array_equal(acc([-1e6, 4.5]), acc([-4.0, 4.0]))
-        m11, m12, m22 = A.arm_mass_matrix(A.arm_trig(theta), par)
+        m11, m12, m22 = A.arm_mass_matrix(A.arm_trig(theta), opar)
         M = np.array([[m11, m12], [m12, m22]])
         np.testing.assert_allclose(M @ (acc([4.0, -4.0]) - acc([3.9, -3.5])), [0.1, -0.5], rtol=1e-10)
         # rest of the state derivative does not see the joint torque (paper model)
         d_hi = deriv(x, np.full(6, 5.0), [4.0, -4.0], par)
         d_lo = deriv(x, np.full(6, 5.0), [0.0, 0.0], par)
-        np.testing.assert_array_equal(np.delete(d_hi, [L.X_THD, L.X_THD + 1]), np.delete(d_lo, [L.X_THD, L.X_THD + 1]))
+        np.testing.assert_array_equal(np.delete(d_hi, [X_THD, X_THD + 1]), np.delete(d_lo, [X_THD, X_THD + 1]))
 
 
 def test_drag_and_disturbance_inputs():

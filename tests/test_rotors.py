@@ -17,15 +17,26 @@ TOL = 1e-12
 
 
 def run_allocate(wrench, par):
+    """Allocate ``[f_tot, tau]`` as the body wrench ``[0, 0, f_tot, tau]`` the laws command."""
     n = int(par[L.P_N_ROT])
     f = np.full(n, np.nan)
-    flags = allocate(np.asarray(wrench, dtype=float), par, f, np.zeros(2 * n))
+    w = np.concatenate([[0.0, 0.0], np.asarray(wrench, dtype=float)])
+    flags = allocate(w, par, f, np.zeros(2 * n))
     return f, flags
 
 
 def wrench_of(f, par):
-    ft, tau = rotor_wrench(np.asarray(f, dtype=float), par)
-    return np.array([ft, *tau])
+    """``[F_z, tau]`` of the thrusts ``f`` (the lateral force of these coplanar layouts is 0)."""
+    F, tau = rotor_wrench(np.asarray(f, dtype=float), par)
+    assert F[0] == 0.0 and F[1] == 0.0
+    return np.array([F[2], *tau])
+
+
+def eq7_of(par):
+    """Rows 3-6 of the stored 6 x n wrench matrix (Eq. 7 for rotors along +z_b); rows 1-2 are 0."""
+    B = allocation_of(par)
+    assert np.all(B[0:2] == 0.0)
+    return B[2:6]
 
 
 def test_hexacopter_allocation_is_eq7_as_printed():
@@ -41,7 +52,7 @@ def test_hexacopter_allocation_is_eq7_as_printed():
         ]
     )
     # degrees -> radians -> cos/sin leaves ~1e-16 (cos 90 deg = 6e-17), hence 1e-15, not 0
-    np.testing.assert_allclose(allocation_of(par), eq7, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(eq7_of(par), eq7, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("layout", LAYOUTS)
@@ -62,7 +73,7 @@ def test_allocation_matches_physical_wrench(layout):
         expected = np.array([f.sum(), tau[0], tau[1], yaw])
         assert tau[2] == 0.0
         np.testing.assert_allclose(wrench_of(f, par), expected, rtol=0, atol=TOL)
-        np.testing.assert_allclose(allocation_of(par) @ f, expected, rtol=0, atol=TOL)
+        np.testing.assert_allclose(eq7_of(par) @ f, expected, rtol=0, atol=TOL)
 
 
 @pytest.mark.parametrize("layout", LAYOUTS)
@@ -75,7 +86,7 @@ def test_allocate_inverts_feasible_wrenches_exactly(layout, load):
     cfg = cfg_of(*LAYOUTS[layout])
     par = par_of(*LAYOUTS[layout], load=load)
     n = int(par[L.P_N_ROT])
-    B = allocation_of(par)
+    B = eq7_of(par)
     np.testing.assert_allclose(B @ B.T, np.diag(np.diag(B @ B.T)), atol=1e-14)  # orthogonal rows
     m = cfg.body.mass + cfg.arm.link1.mass + cfg.arm.link2.mass + (cfg.load.mass if load else 0.0)
     hover = m * cfg.environment.gravity / n
@@ -181,7 +192,7 @@ FEASIBLE_YAW_RELIEVED = {
 def test_feasible_wrench_met_when_yaw_relieves_the_limiting_rotor(layout):
     overrides, w = FEASIBLE_YAW_RELIEVED[layout]
     par = par_of(*overrides)
-    B = allocation_of(par)
+    B = eq7_of(par)
     w = B @ np.array([2.0, 11.0, 12.0, 11.0]) if w is None else np.array(w)
     f_exact = np.linalg.pinv(B) @ w
     assert np.all(f_exact >= par[L.P_F_MIN]) and np.all(f_exact <= par[L.P_F_MAX])  # feasible
@@ -223,3 +234,44 @@ def test_collective_out_of_range_is_clipped(layout):
     f, flags = run_allocate([-5.0, 0.0, 0.0, 0.0], par)
     assert flags == 1
     np.testing.assert_allclose(f, 0.0, rtol=0, atol=1e-12)
+
+
+def test_the_paper_allocation_is_bit_identical_to_todays_pinv_and_thrusts():
+    """The stored B^+'s used columns are today's ``B^T (B B^T)^-1`` of Eq. 7 bit for bit, and the
+    allocation gives today's thrusts bit for bit (today's algorithm, written out in numpy)."""
+    from aeromanip.model.params import pinv_of
+    from aeromanip.model.rotors import allocation_matrix, hexacopter_positions
+
+    cfg = cfg_of()
+    par = par_of()
+    B4 = allocation_matrix(hexacopter_positions(cfg.rotors.radius, cfg.rotors.angles_deg), cfg.rotors.spin,
+                           cfg.rotors.yaw_moment_coefficient)
+    old = B4.T @ np.linalg.inv(B4 @ B4.T)
+    P = pinv_of(par)
+    assert np.array_equal(P[:, 2:6], old) and np.all(P[:, 0:2] == 0.0)
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        w = np.array([rng.uniform(20.0, 70.0), *rng.normal(scale=2.0, size=2), rng.normal(scale=0.3)])
+        f, _ = run_allocate(w, par)
+        # today's closed form for the feasible case: collective, then roll/pitch, then yaw
+        ref = old[:, 0] * w[0] + ((old[:, 1] * w[1] + old[:, 2] * w[2]) + old[:, 3] * w[3])
+        if np.all((ref >= cfg.rotors.thrust_min) & (ref <= cfg.rotors.thrust_max)):
+            assert np.array_equal(f, ref)
+
+
+def test_a_fully_actuated_layout_meets_a_lateral_force():
+    """hexa-tilted (rank 6): B^+ inverts all six rows, so B allocate(w) = w for a small wrench
+    with lateral force; with F_x = F_y = 0 (what the laws command) no lateral force results."""
+    from aeromanip.model.params import build_params
+    from aeromanip.model.rotors import controllable_rows
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    par = build_params(load_vehicle_config("hexa-tilted", None, []))
+    B = allocation_of(par)
+    assert controllable_rows(B) == (0, 1, 2, 3, 4, 5)
+    n = int(par[L.P_N_ROT])
+    m = float(par[L.P_M_HEXA]) + 1.0
+    for w in ([1.0, -0.5, m * 9.81, 0.2, -0.1, 0.05], [0.0, 0.0, m * 9.81, 0.3, 0.2, -0.1]):
+        f = np.full(n, np.nan)
+        assert allocate(np.array(w), par, f, np.zeros(2 * n)) == 0
+        np.testing.assert_allclose(B @ f, w, rtol=0, atol=1e-10)

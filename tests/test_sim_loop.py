@@ -17,6 +17,8 @@ from aeromanip.sim.rng import normal, uniform
 from aeromanip.sim.run import settings_vector
 from sim_helpers import LOG_1KHZ, G, replay_step, run_cached, run_settings, tilt_deg
 
+X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle: 2 joints, then the rotors
+
 GRAB = load_scenario("grab")
 REACH_END = GRAB.arm.reach_start + GRAB.arm.reach_duration  # 12 s
 TOL = GRAB.object.grasp_tolerance  # 3 cm
@@ -33,7 +35,7 @@ def vertical_thrust(tr) -> np.ndarray:
     x = tr["x"]
     q = x[:, L.X_Q : L.X_Q + 4]
     r33 = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
-    return x[:, L.X_F :].sum(axis=1) * r33
+    return x[:, X_F :].sum(axis=1) * r33
 
 
 # ---------------------------------------------------------------- reproducibility
@@ -276,7 +278,7 @@ def test_metrics_equal_the_log_at_full_rate(overrides) -> None:
     if "rotors.thrust_max=8.0" in overrides:
         assert 0.01 < m["saturated_fraction"] < 0.5
         assert m["max_rotor_thrust_n"] == pytest.approx(8.0, abs=1e-9)  # commands clipped to the bound
-        assert tr["x"][:, L.X_F :].max() <= 8.0 + 1e-9
+        assert tr["x"][:, X_F :].max() <= 8.0 + 1e-9
     else:
         assert m["saturated_fraction"] == 0.0
 
@@ -312,7 +314,7 @@ def test_measurement_noise_has_the_configured_sigmas() -> None:
     n = 20000
     Y = np.empty((n, x.size))
     for k in range(n):
-        S.measure(x, y, sv, k)
+        S.measure(x, y, sv, k, 2)
         Y[k] = y
     s = cfg.sensors
     d = Y - x
@@ -338,7 +340,7 @@ def test_measurement_noise_has_the_configured_sigmas() -> None:
         "gyro": (d[:, L.X_W : L.X_W + 3], s.gyro),
         "attitude": (phi, math.radians(s.attitude_deg)),
         "encoder": (d[:, L.X_TH : L.X_TH + 2], math.radians(s.encoder_deg)),
-        "encoder rate": (d[:, L.X_THD : L.X_THD + 2], math.radians(s.encoder_rate_deg)),
+        "encoder rate": (d[:, X_THD : X_THD + 2], math.radians(s.encoder_rate_deg)),
     }
     cols = []
     for name, (v, sigma) in channels.items():
@@ -353,7 +355,7 @@ def test_measurement_noise_has_the_configured_sigmas() -> None:
     c = np.corrcoef(np.hstack(cols).T)
     assert np.abs(c - np.eye(16)).max() < 5.0 / math.sqrt(n)
     # what has no sensor model (rotor thrusts) is passed through unchanged
-    assert np.array_equal(Y[:, L.X_F :], np.broadcast_to(x[L.X_F :], Y[:, L.X_F :].shape))
+    assert np.array_equal(Y[:, X_F :], np.broadcast_to(x[X_F :], Y[:, X_F :].shape))
 
 
 def test_measurement_without_noise_is_the_state() -> None:
@@ -361,7 +363,7 @@ def test_measurement_without_noise_is_the_state() -> None:
     sv = settings_vector(cfg, 1.0, with_noise=False, seed=7)
     x = run_cached("grab", "backstepping").trajectory["x"][1500].copy()
     y = np.zeros_like(x)
-    S.measure(x, y, sv, 123)
+    S.measure(x, y, sv, 123, 2)
     assert np.array_equal(x, y)
 
 

@@ -10,10 +10,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from aeromanip.control.layout import CONTROLLER_STATE, GAINS
+from aeromanip.control.layout import CONTROLLER_STATE, GAINS, REFERENCE
 from aeromanip.layout import Layout
 from aeromanip.model.layout import DISTURBANCE, FIXED, PARAMS, STATE
-from aeromanip.sim.layout import LOG_ROW, METRICS, REFERENCE, SENSOR_NOISE, SETTINGS, WORK
+from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
 
 # in the order a reader meets them: the plant, the controller, the loop
 LAYOUTS: tuple[tuple[str, Layout], ...] = (

@@ -4,7 +4,8 @@ Trajectory: waypoints ``(t_k, theta_k)``; between consecutive waypoints a rest-t
 ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero velocity and acceleration at both ends, so the
 reference is C2 across waypoints); before the first waypoint and after the last it holds.
 
-Computed torque on the arm model of the foundation (the body held still, gravity in body axes):
+Computed torque on the arm model of the foundation (any chain, model/chain.py; the body held still,
+gravity in body axes):
 ``tau = M(theta) (theta_dd_r + Kd (theta_dot_r - theta_dot) + Kp (theta_r - theta)) +
 C(theta, theta_dot) theta_dot + G(theta, R)``, saturated at the joint torque limits. It uses the
 controller's model ``mpar`` (with the load if the controller is told of it).
@@ -15,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import block, kernel
-from aeromanip.model.arm import arm_bias, arm_mass_matrix, arm_position_partials, arm_trig, gravity_in_body
-from aeromanip.model.layout import P_G, P_TAU_J_MAX
-from aeromanip.quat import rotmat
+from aeromanip.model.chain import CHAIN_SIZE, KIN_SIZE, chain_bias, chain_fk, chain_mass_matrix, chain_torque_sat
+from aeromanip.model.full_plant import FW_FS, FW_KIN, FW_M, FW_R
+from aeromanip.model.layout import P_CHAIN, P_G, P_M_LOAD, X_Q, X_TH, n_joints
+from aeromanip.quat import quat, rotmat
 
 
 @kernel
@@ -37,7 +39,7 @@ def joint_reference(t: float, wp_t: np.ndarray, wp_theta: np.ndarray, k: int) ->
     """Reference ``(theta_k, theta_dot_k, theta_dd_k)`` of joint ``k`` at time ``t`` (s, rad).
 
     ``wp_t``: increasing waypoint times (s), shape (K,); ``wp_theta``: joint angles (rad),
-    shape (K, 2)."""
+    shape (K, n_joints)."""
     n = wp_t.shape[0]
     if t <= wp_t[0]:
         return wp_theta[0, k], 0.0, 0.0
@@ -53,16 +55,29 @@ def joint_reference(t: float, wp_t: np.ndarray, wp_theta: np.ndarray, k: int) ->
 
 
 @block
-def computed_torque(th, thd, th_r, thd_r, thdd_r, q, mpar: np.ndarray, kp: float, kd: float) -> tuple[float, float]:
-    """Computed-torque joint torques (N m), saturated at the joint limits (module docstring)."""
-    trig = arm_trig(th)
-    m11, m12, m22 = arm_mass_matrix(trig, mpar)
-    b0, b1 = arm_bias(trig, thd, gravity_in_body(rotmat(q), mpar[P_G]), mpar, arm_position_partials(trig, mpar))
-    v0 = thdd_r[0] + kd * (thd_r[0] - thd[0]) + kp * (th_r[0] - th[0])
-    v1 = thdd_r[1] + kd * (thd_r[1] - thd[1]) + kp * (th_r[1] - th[1])
-    lim0 = mpar[P_TAU_J_MAX]
-    lim1 = mpar[P_TAU_J_MAX + 1]
-    return (
-        min(lim0, max(-lim0, m11 * v0 + m12 * v1 + b0)),
-        min(lim1, max(-lim1, m12 * v0 + m22 * v1 + b1)),
-    )
+def computed_torque(y: np.ndarray, mpar: np.ndarray, tau_j: np.ndarray, ws: np.ndarray) -> None:
+    """Computed-torque joint torques (N m), saturated at the joint limits (module docstring), for
+    any chain: ``tau = M(theta) v + C(theta, theta_dot) theta_dot + G(theta, R)`` at the
+    measurement ``y`` with the commanded joint acceleration ``v``, which ``tau_j`` holds on entry
+    (n_joints entries, rad/s^2) and which is replaced by the torques. ``M`` by CRBA and the bias
+    by RNEA on the controller's model ``mpar``; ``ws``: scratch ``>= full_plant.WS_FULL``."""
+    nj = n_joints(mpar)
+    if nj == 0:
+        return
+    chain = mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE]
+    kin = ws[FW_KIN : FW_KIN + KIN_SIZE]
+    xthd = X_TH + nj
+    chain_fk(chain, y[X_TH:xthd], mpar[P_M_LOAD], kin)
+    M = ws[FW_M : FW_M + nj * nj]
+    b = ws[FW_R : FW_R + nj]
+    chain_mass_matrix(kin, M)
+    R = rotmat(quat(y, X_Q))
+    g = mpar[P_G]
+    chain_bias(kin, y[xthd : xthd + nj], (-g * R[2][0], -g * R[2][1], -g * R[2][2]), ws[FW_FS : FW_FS + 6 * nj], b)
+    for i in range(nj):
+        s = 0.0
+        for k in range(nj):
+            s += M[i * nj + k] * tau_j[k]
+        b[i] += s
+    for i in range(nj):
+        tau_j[i] = chain_torque_sat(chain, i, b[i])

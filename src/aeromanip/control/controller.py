@@ -45,6 +45,10 @@ from aeromanip.control.layout import (
     C_XI_QUAT,
     KIND_BACKSTEPPING_FF,
     KIND_PD,
+    R_ACCELERATION,
+    R_POSITION,
+    R_VELOCITY,
+    R_YAW,
     S_FTOT,
     S_INIT,
     S_QD,
@@ -56,24 +60,43 @@ from aeromanip.control.layout import (
     S_WD_DOT,
 )
 from aeromanip.control.position import position_control
-from aeromanip.model.arm import (
-    arm_com,
-    arm_gravity_torque,
-    arm_mass,
-    arm_position_partials,
-    arm_positions,
-    arm_trig,
-    inertia_partials,
-    inertia_rate,
-    inertia_total,
+from aeromanip.model.chain import (
+    CHAIN_SIZE,
+    KIN_SIZE,
+    chain_fk,
+    chain_gravity_torque,
+    chain_inertia,
+    chain_inertia_partial,
 )
-from aeromanip.model.full_plant import N_GEN, assemble
-from aeromanip.model.layout import N_DIST, P_DRAG_ROT, P_G, P_M_HEXA, X_P, X_Q, X_TH, X_THD, X_V, X_W
-from aeromanip.model.linalg import cross, mat_from_array, matvec, solve3, vec3
+from aeromanip.model.full_plant import FW_KIN, FW_M, FW_R, WS_FULL, assemble
+from aeromanip.model.layout import (
+    MAX_JOINTS,
+    MAX_ROTORS,
+    N_DIST,
+    P_CHAIN,
+    P_DRAG_ROT,
+    P_G,
+    P_J_HEXA,
+    P_M_HEXA,
+    P_M_LOAD,
+    X_P,
+    X_Q,
+    X_TH,
+    X_V,
+    X_W,
+    n_joints,
+)
+from aeromanip.model.linalg import add, cross, mat_add, mat_from_array, matvec, scale, solve3, vec3
+from aeromanip.model.paper_plant import arm_mass
 from aeromanip.model.rotors import allocate
 from aeromanip.quat import quat, rotmat
-from aeromanip.sim.layout import R_ACCELERATION, R_POSITION, R_VELOCITY, R_YAW
 
+# The controller scratch ``tmp``: the full plant's scratch (its kinematics slot holds the
+# controller's chain kinematics; M, r and the RNEA slots serve the arm law and the feed-forward),
+# then the allocation's 2 n_rotors.
+CW_ALLOC = WS_FULL
+N_CONTROL_WS = WS_FULL + 2 * MAX_ROTORS
+_ZERO_J = np.zeros(MAX_JOINTS)
 _ZERO_DIST = np.zeros(N_DIST)
 
 
@@ -89,7 +112,7 @@ def position_update(y: np.ndarray, ref: np.ndarray, mpar: np.ndarray, cpar: np.n
     """Position loop update (Eq. 13-18 corrected); holds ``f_tot`` and ``q_d^o`` in ``cst``.
 
     ``ref``: ``[p_ref (3), v_ref (3), a_ref (3), yaw_ref]`` in world axes (m, m/s, m/s^2, rad)."""
-    m_tot = mpar[P_M_HEXA] + arm_mass(mpar)
+    m_tot = mpar[P_M_HEXA] + arm_mass(mpar)  # links, then the load (if the controller knows of it)
     f_tot, qd_raw = position_control(
         vec3(y, X_P),
         vec3(y, X_V),
@@ -134,19 +157,31 @@ def _desired_attitude(cpar: np.ndarray, cst: np.ndarray):
 
 
 @block
-def rotational_model(y: np.ndarray, mpar: np.ndarray):
+def rotational_model(y: np.ndarray, mpar: np.ndarray, ws: np.ndarray):
     """The controller's model of the paper's rotational dynamics at the measurement ``y``:
-    ``(J_tot, J_dot, tau_arm)`` (Eq. 6, 8, 11-12 corrected), from its parameters ``mpar``."""
-    trig = arm_trig((y[X_TH], y[X_TH + 1]))
-    rho = arm_positions(trig, mpar)
-    J = inertia_total(trig, mpar, rho)
-    Jdot = inertia_rate(inertia_partials(trig, mpar, rho, arm_position_partials(trig, mpar)), (y[X_THD], y[X_THD + 1]))
-    tau_arm = arm_gravity_torque(rotmat(quat(y, X_Q)), arm_com(mpar, rho), arm_mass(mpar), mpar[P_G])
+    ``(J_tot, J_dot, tau_arm)`` (Eq. 6, 8, 11-12 corrected, any arm), from its parameters
+    ``mpar``: ``J_tot = J_h + chain_inertia``, ``J_dot = sum_j thd_j dJ_tot/dtheta_j`` (the subtree
+    formula), ``tau_arm = m_arm zeta x g_body``. Fills the chain kinematics at ``ws[FW_KIN:]``."""
+    nj = n_joints(mpar)
+    xthd = X_TH + nj
+    kin = ws[FW_KIN : FW_KIN + KIN_SIZE]
+    chain_fk(mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE], y[X_TH:xthd], mpar[P_M_LOAD], kin)
+    J = mat_add(mat_from_array(mpar, P_J_HEXA), chain_inertia(kin))
+    z = (0.0, 0.0, 0.0)
+    Jdot = (z, z, z)
+    for j in range(nj):
+        D = chain_inertia_partial(kin, j)
+        a = y[xthd + j]
+        Jdot = (add(Jdot[0], scale(D[0], a)), add(Jdot[1], scale(D[1], a)), add(Jdot[2], scale(D[2], a)))
+    R = rotmat(quat(y, X_Q))
+    g = mpar[P_G]
+    tau_arm = chain_gravity_torque(kin, (-g * R[2][0], -g * R[2][1], -g * R[2][2]))
     return J, Jdot, tau_arm
 
 
 @block
-def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, ws: np.ndarray, tau_law):
+def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, ws: np.ndarray, tau_law, J, Jdot,
+                             tau_arm):
     """The torque that makes the exact multibody body respond as the paper's model would to ``tau_law``.
 
     The backstepping law is designed on Eq. 6, ``J omega_dot = tau + P`` with
@@ -158,22 +193,25 @@ def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, w
     ``r_w' = r_w - M_wu (r_u - M_uth theta_dd) / m_tot - M_wth theta_dd``. With the arm's
     *reference* joint acceleration for ``theta_dd``, the torque
     ``tau = J_eff J^-1 (tau_law + P) - r_w'`` gives the exact body the angular acceleration the
-    law intended. Returns that torque (body axes, N m). ``ws``: scratch >= full_plant.WS_FULL."""
-    n = N_GEN
-    M = ws[0 : n * n]
-    r = ws[n * n : n * n + n]
-    assemble(y, cst[S_FTOT], (0.0, 0.0, 0.0), (0.0, 0.0), _ZERO_DIST, mpar, M, r)
-    a0 = cst[S_THDD_REF]
-    a1 = cst[S_THDD_REF + 1]
+    law intended. ``(J, Jdot, tau_arm)``: :func:`rotational_model` at ``y``. Returns that torque
+    (body axes, N m). ``ws``: scratch >= full_plant.WS_FULL."""
+    nj = n_joints(mpar)
+    n = 6 + nj
+    assemble(y, (0.0, 0.0, cst[S_FTOT]), (0.0, 0.0, 0.0), _ZERO_J, _ZERO_DIST, mpar, ws)
+    M = ws[FW_M : FW_M + n * n]
+    r = ws[FW_R : FW_R + n]
     m_tot = M[0]
     # translational rows without the omega_dot part: (r_u - M_uth theta_dd) / m_tot
-    b = (
-        (r[0] - M[6] * a0 - M[7] * a1) / m_tot,
-        (r[1] - M[n + 6] * a0 - M[n + 7] * a1) / m_tot,
-        (r[2] - M[2 * n + 6] * a0 - M[2 * n + 7] * a1) / m_tot,
-    )
+    b0 = r[0]
+    b1 = r[1]
+    b2 = r[2]
+    for j in range(nj):
+        a = cst[S_THDD_REF + j]
+        b0 -= M[6 + j] * a
+        b1 -= M[n + 6 + j] * a
+        b2 -= M[2 * n + 6 + j] * a
+    b = (b0 / m_tot, b1 / m_tot, b2 / m_tot)
     w = vec3(y, X_W)
-    J, Jdot, tau_arm = rotational_model(y, mpar)
     jdw = matvec(Jdot, w)
     gyro = cross(w, matvec(J, w))
     cw = mpar[P_DRAG_ROT]
@@ -186,18 +224,20 @@ def arm_reaction_feedforward(y: np.ndarray, mpar: np.ndarray, cst: np.ndarray, w
         ),
     )
     return (
-        _ff_row(0, M, r, b, a0, a1, wdot, m_tot),
-        _ff_row(1, M, r, b, a0, a1, wdot, m_tot),
-        _ff_row(2, M, r, b, a0, a1, wdot, m_tot),
+        _ff_row(0, M, r, b, cst, nj, wdot, m_tot),
+        _ff_row(1, M, r, b, cst, nj, wdot, m_tot),
+        _ff_row(2, M, r, b, cst, nj, wdot, m_tot),
     )
 
 
 @kernel
-def _ff_row(i: int, M, r, b, a0: float, a1: float, wdot, m_tot: float) -> float:
+def _ff_row(i: int, M, r, b, cst, nj: int, wdot, m_tot: float) -> float:
     """Row ``i`` of ``J_eff omega_dot - r_w'`` (see :func:`arm_reaction_feedforward`)."""
-    n = N_GEN
+    n = 6 + nj
     row = (3 + i) * n
-    acc = -r[3 + i] + M[row + 6] * a0 + M[row + 7] * a1
+    acc = -r[3 + i]
+    for j in range(nj):
+        acc += M[row + 6 + j] * cst[S_THDD_REF + j]
     for k in range(3):
         mwu = M[row + k]
         acc += mwu * b[k]
@@ -212,7 +252,7 @@ def _ff_row(i: int, M, r, b, a0: float, a1: float, wdot, m_tot: float) -> float:
 @block
 def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, ws: np.ndarray):
     """The attitude law's torque (body axes, N m) for the measurement ``y``; advances filters.
-    ``ws``: scratch of length >= full_plant.WS_FULL (used by ``backstepping-ff``)."""
+    ``ws``: scratch of length >= full_plant.WS_FULL (the chain kinematics; ``backstepping-ff``)."""
     q = quat(y, X_Q)
     w = vec3(y, X_W)
     qd, wd, wd_dot = _desired_attitude(cpar, cst)
@@ -240,12 +280,12 @@ def attitude_torque(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.n
             cst[S_WC + k] = x1
             cst[S_WC_DOT + k] = x2
     cst[S_INIT] = 1.0
-    J, Jdot, tau_arm = rotational_model(y, mpar)
+    J, Jdot, tau_arm = rotational_model(y, mpar, ws)
     tau = backstepping_torque(
         qe, w, wc, wc_dot, J, Jdot, tau_arm, vec3(cpar, C_K2), cpar[C_USE_JDOT] != 0.0, cpar[C_USE_TAU_ARM_FF] != 0.0
     )
     if kind == KIND_BACKSTEPPING_FF:
-        return arm_reaction_feedforward(y, mpar, cst, ws, tau)
+        return arm_reaction_feedforward(y, mpar, cst, ws, tau, J, Jdot, tau_arm)
     return tau
 
 
@@ -255,37 +295,38 @@ def attitude_update(
     tmp: np.ndarray,
 ) -> int:
     """Attitude update: torque from the selected law, then the bounded allocation (shared by
-    both laws) of ``[f_tot, tau]`` to rotor thrust commands ``f_cmd`` (N). ``wrench`` (4) and
-    ``tmp`` (``>= max(2 n_rotors, WS_FULL)``) are scratch. Returns the allocation's saturation flags."""
+    both laws) of the body wrench ``[0, 0, f_tot, tau]`` to rotor thrust commands ``f_cmd`` (N);
+    the laws are under-actuated, so a fully actuated layout holds zero lateral force and tilts
+    like a multirotor. ``wrench`` (6) and ``tmp`` (``>= N_CONTROL_WS``) are scratch. Returns the
+    allocation's saturation flags."""
     tau = attitude_torque(y, mpar, cpar, cst, tmp)
-    wrench[0] = cst[S_FTOT]
-    wrench[1] = tau[0]
-    wrench[2] = tau[1]
-    wrench[3] = tau[2]
-    return allocate(wrench, mpar, f_cmd, tmp)
+    wrench[0] = 0.0
+    wrench[1] = 0.0
+    wrench[2] = cst[S_FTOT]
+    wrench[3] = tau[0]
+    wrench[4] = tau[1]
+    wrench[5] = tau[2]
+    return allocate(wrench, mpar, f_cmd, tmp[CW_ALLOC:])
 
 
 @block
 def arm_update(
-    t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray
-) -> tuple[float, float]:
-    """Computed-torque arm update toward the quintic reference through the waypoints, N m; keeps
-    the reference joint acceleration in ``cst`` (for the arm feed-forward of the attitude law)."""
-    r0, rd0, rdd0 = joint_reference(t, wp_t, wp_theta, 0)
-    r1, rd1, rdd1 = joint_reference(t, wp_t, wp_theta, 1)
-    cst[S_THDD_REF] = rdd0
-    cst[S_THDD_REF + 1] = rdd1
-    return computed_torque(
-        (y[X_TH], y[X_TH + 1]),
-        (y[X_THD], y[X_THD + 1]),
-        (r0, r1),
-        (rd0, rd1),
-        (rdd0, rdd1),
-        quat(y, X_Q),
-        mpar,
-        cpar[C_KP_ARM],
-        cpar[C_KD_ARM],
-    )
+    t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.ndarray, mpar: np.ndarray, cpar: np.ndarray,
+    cst: np.ndarray, tau_j: np.ndarray, tmp: np.ndarray,
+) -> None:
+    """Computed-torque arm update toward the quintic reference through the waypoints (``wp_theta``
+    shape (K, n_joints), rad): the joint torques ``tau_j`` (n_joints, N m); keeps the reference
+    joint acceleration in ``cst`` (for the arm feed-forward of the attitude law). ``tmp``:
+    scratch ``>= full_plant.WS_FULL``."""
+    nj = n_joints(mpar)
+    xthd = X_TH + nj
+    kp = cpar[C_KP_ARM]
+    kd = cpar[C_KD_ARM]
+    for k in range(nj):
+        r, rd, rdd = joint_reference(t, wp_t, wp_theta, k)
+        cst[S_THDD_REF + k] = rdd
+        tau_j[k] = rdd + kd * (rd - y[xthd + k]) + kp * (r - y[X_TH + k])  # commanded acceleration
+    computed_torque(y, mpar, tau_j, tmp)
 
 
 @entry
@@ -294,9 +335,5 @@ def full_update(
 ) -> int:
     """Position + attitude + arm + allocation in one call (what one 1 kHz tick costs at most)."""
     position_update(y, ref, mpar, cpar, cst)
-    a, b = arm_update(t, y, wp_t, wp_theta, mpar, cpar, cst)
-    flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
-    tau_j[0] = a
-    tau_j[1] = b
-    return flags
-
+    arm_update(t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp)
+    return attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)

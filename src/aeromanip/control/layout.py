@@ -95,7 +95,8 @@ CONTROLLER_STATE = Layout(
         Field("qd_raw", 4, "1", "unfiltered desired attitude q_d^o from the position loop (zero-order hold)"),
         Field("f_tot", 1, "N", "collective thrust command from the position loop (zero-order hold)"),
         Field("init", 1, "1", "0 until the first update has initialised the filters at their inputs"),
-        Field("thdd_ref", "n_joints", "rad/s^2", "the arm's reference joint acceleration at the last arm update"),
+        Field("thdd_ref", "MAX_JOINTS", "rad/s^2",
+              "the arm's reference joint acceleration at the last arm update (first n_joints used)"),
     ],
     FIXED,
 )
@@ -110,3 +111,21 @@ S_FTOT = CONTROLLER_STATE.offset("f_tot")
 S_INIT = CONTROLLER_STATE.offset("init")
 S_THDD_REF = CONTROLLER_STATE.offset("thdd_ref")
 N_CST = CONTROLLER_STATE.size()
+
+REFERENCE = Layout(
+    "reference",
+    "Position loop reference ``ref`` (sim.references.position_reference fills it).",
+    [
+        Field("position", 3, "m", "reference for O_h, world axes", dataset="position_reference"),
+        Field("velocity", 3, "m/s", "feed-forward velocity", dataset="velocity_reference"),
+        Field("acceleration", 3, "m/s^2", "feed-forward acceleration", dataset="acceleration_reference"),
+        Field("yaw", 1, "rad", "desired yaw", dataset="yaw_reference"),
+    ],
+)
+
+# the position loop reads the reference with these; sim/references.py fills it with them
+R_POSITION = REFERENCE.offset("position")
+R_VELOCITY = REFERENCE.offset("velocity")
+R_ACCELERATION = REFERENCE.offset("acceleration")
+R_YAW = REFERENCE.offset("yaw")
+N_REF = REFERENCE.size()

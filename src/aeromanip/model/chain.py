@@ -17,6 +17,9 @@ One evaluation at a state:
    formula), the end-effector Jacobian, the fixed-base ``M(theta)`` (CRBA) and bias
    ``C thd + G`` (RNEA at zero joint acceleration), and the exact floating-base mass matrix and
    right-hand side in :mod:`aeromanip.model.full_plant`'s convention.
+3. :func:`chain_paper_terms` does 1-2 in one pass for the paper plant; a planar chain (every axis
+   exactly ``+-e_i``, every origin rotation exactly the identity, :func:`chain_planar_axis` from
+   the packed per-joint flags) takes a scalar planar recursion there with the same results.
 
 All in body axes about O_h, SI. Joint ``j``'s motion, as a spatial motion vector at O_h, is
 ``s_j = (a_j, t_j)``: a point ``r`` of the subtree moves with ``a_j x r + t_j`` per rad. A body's
@@ -35,10 +38,23 @@ import math
 import numpy as np
 
 from aeromanip._jit import block, kernel
-from aeromanip.model.arm import point_inertia
-from aeromanip.model.full_plant import _cholesky_solve
-from aeromanip.model.linalg import Mat3, Vec3, add, cross, dot, mat_add, mat_from_array, matvec, scale, sub, vec3
+from aeromanip.model.linalg import (
+    Mat3,
+    Vec3,
+    add,
+    cholesky_solve,
+    cross,
+    dot,
+    mat_add,
+    mat_from_array,
+    matvec,
+    point_inertia,
+    scale,
+    sub,
+    vec3,
+)
 from aeromanip.vehicle.spec import MAX_JOINTS, ArmSpec
+from aeromanip.vehicle.urdf import rpy_matrix
 
 # ------------------------------------------------------------------ layouts (declared once)
 # (name, width, unit, meaning); offsets below are computed from these, never typed by hand.
@@ -62,6 +78,11 @@ CHAIN_JOINT = (  # repeated MAX_JOINTS times with stride CHAIN_STRIDE, joint k a
     ("lower", 1, "rad", "position limit (may be -inf)"),
     ("upper", 1, "rad", "position limit (may be +inf)"),
     ("torque_limit", 1, "N m", "|tau_k| bound"),
+    # structure flags, found exactly at packing: they select cheaper but equal arithmetic in chain_fk
+    ("axis_index", 1, "-", "i when the axis is exactly +-e_i (the rotation then mixes two columns), else -1"),
+    ("axis_sign", 1, "-", "+-1: the axis is axis_sign e_i (1 when axis_index is -1)"),
+    ("origin_rot_identity", 1, "-", "1 when origin_rot is exactly the identity (its product is skipped), else 0"),
+    ("inertia_diagonal", 1, "-", "1 when inertia has exactly zero products (R I R^T from R's columns), else 0"),
 )
 KIN_HEADER = (
     ("n_joints", 1, "-", "n (stored as float)"),
@@ -119,6 +140,10 @@ CJ_INERTIA = _CJ["inertia"]
 CJ_LOWER = _CJ["lower"]
 CJ_UPPER = _CJ["upper"]
 CJ_TAU = _CJ["torque_limit"]
+CJ_AXIS_IDX = _CJ["axis_index"]
+CJ_AXIS_SIGN = _CJ["axis_sign"]
+CJ_ROT_ID = _CJ["origin_rot_identity"]
+CJ_DIAG = _CJ["inertia_diagonal"]
 K_N = _KH["n_joints"]
 K_TIP = _KH["tip_link"]
 K_PEE = _KH["p_ee"]
@@ -154,16 +179,6 @@ def floating_size(n: int) -> tuple[int, int]:
 
 
 # ------------------------------------------------------------------ packing (Python edge)
-
-
-def rpy_matrix(rpy) -> np.ndarray:
-    """URDF ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    return rz @ ry @ rx
 
 
 def pack_chain(arm: ArmSpec | None) -> np.ndarray:
@@ -202,6 +217,17 @@ def pack_chain(arm: ArmSpec | None) -> np.ndarray:
         out[b + CJ_LOWER] = j.lower
         out[b + CJ_UPPER] = j.upper
         out[b + CJ_TAU] = j.torque_limit
+        zeros = np.flatnonzero(ax == 0.0)
+        if zeros.size == 2:  # exactly +-e_i: na = |a_i|, so ax[i] is exactly +-1
+            i = int(np.flatnonzero(ax != 0.0)[0])
+            out[b + CJ_AXIS_IDX] = i
+            out[b + CJ_AXIS_SIGN] = ax[i]
+        else:
+            out[b + CJ_AXIS_IDX] = -1.0
+            out[b + CJ_AXIS_SIGN] = 1.0
+        out[b + CJ_ROT_ID] = 1.0 if np.array_equal(Ro, np.eye(3)) else 0.0
+        I = out[b + CJ_INERTIA : b + CJ_INERTIA + 9].reshape(3, 3)
+        out[b + CJ_DIAG] = 1.0 if np.array_equal(I, np.diag(np.diag(I))) else 0.0
     return out
 
 
@@ -295,6 +321,114 @@ def _store9(a, i0: int, A: Mat3) -> None:
 # ------------------------------------------------------------------ forward kinematics
 
 
+@kernel
+def _congruence_diag(R: Mat3, d0: float, d1: float, d2: float) -> Mat3:
+    """``R diag(d) R^T`` (6 of the 9 entries computed, exactly symmetric): 27 products, not 45."""
+    g0 = (R[0][0] * d0, R[0][1] * d1, R[0][2] * d2)  # rows of R diag(d)
+    g1 = (R[1][0] * d0, R[1][1] * d1, R[1][2] * d2)
+    g2 = (R[2][0] * d0, R[2][1] * d1, R[2][2] * d2)
+    x00 = dot(g0, R[0])
+    x01 = dot(g0, R[1])
+    x02 = dot(g0, R[2])
+    x11 = dot(g1, R[1])
+    x12 = dot(g1, R[2])
+    x22 = dot(g2, R[2])
+    return ((x00, x01, x02), (x01, x11, x12), (x02, x12, x22))
+
+
+@kernel
+def _rotate_columns(G: Mat3, i: int, c: float, s: float) -> Mat3:
+    """``G Rot(e_i, theta)`` with ``c, s = cos, sin theta``: the rotation about a coordinate axis
+    mixes only the two other columns of ``G`` (12 products, not 27)."""
+    if i == 0:  # Rx = [[1, 0, 0], [0, c, -s], [0, s, c]]
+        return (
+            (G[0][0], c * G[0][1] + s * G[0][2], c * G[0][2] - s * G[0][1]),
+            (G[1][0], c * G[1][1] + s * G[1][2], c * G[1][2] - s * G[1][1]),
+            (G[2][0], c * G[2][1] + s * G[2][2], c * G[2][2] - s * G[2][1]),
+        )
+    if i == 1:  # Ry = [[c, 0, s], [0, 1, 0], [-s, 0, c]]
+        return (
+            (c * G[0][0] - s * G[0][2], G[0][1], s * G[0][0] + c * G[0][2]),
+            (c * G[1][0] - s * G[1][2], G[1][1], s * G[1][0] + c * G[1][2]),
+            (c * G[2][0] - s * G[2][2], G[2][1], s * G[2][0] + c * G[2][2]),
+        )
+    # Rz = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    return (
+        (c * G[0][0] + s * G[0][1], c * G[0][1] - s * G[0][0], G[0][2]),
+        (c * G[1][0] + s * G[1][1], c * G[1][1] - s * G[1][0], G[1][2]),
+        (c * G[2][0] + s * G[2][1], c * G[2][1] - s * G[2][0], G[2][2]),
+    )
+
+
+@kernel
+def _fk_link(chain: np.ndarray, k: int, Rp: Mat3, op: Vec3, th_k: float) -> tuple[Mat3, Vec3, Vec3]:
+    """Link ``k``'s rotation ``R_k`` (link -> body axes), joint origin ``o_k`` and axis ``a_k`` (body
+    axes) from its parent's ``R_{k-1}, o_{k-1}`` (``k = 0``: the root frame, body axes at the pivot
+    ``op``): ``R_k = R_{k-1} Ro_k Rot(axis_k, theta_k)``, ``o_k = o_{k-1} + R_{k-1} xyz_k``.
+
+    The packed flags pick cheaper arithmetic for the same quantities: an axis ``+-e_i`` turns two
+    columns of ``R_{k-1} Ro_k`` (Rodrigues reduced to ``c, s``; ``a_k`` is then column ``i``,
+    which the rotation keeps), and an identity ``Ro_k`` skips its product."""
+    b = CHAIN_HEAD + k * CHAIN_STRIDE
+    c = math.cos(th_k)
+    s = math.sin(th_k)
+    xyz = vec3(chain, b + CJ_XYZ)
+    idx = int(chain[b + CJ_AXIS_IDX])
+    if k == 0:
+        o = add(op, xyz)
+    else:
+        o = add(op, matvec(Rp, xyz))
+    if idx >= 0:
+        sg = chain[b + CJ_AXIS_SIGN]
+        if chain[b + CJ_ROT_ID] != 0.0:
+            G = Rp
+        elif k == 0:
+            G = mat_from_array(chain, b + CJ_ROT)
+        else:
+            G = _matmul(Rp, mat_from_array(chain, b + CJ_ROT))
+        R = _rotate_columns(G, idx, c, sg * s)  # Rot(sg e_i, theta) = Rot(e_i, sg theta)
+        a = scale((R[0][idx], R[1][idx], R[2][idx]), sg)
+    else:
+        # Ro Rot(axis, theta) = Ro + s Ro[ax x] + (1 - c) Ro[ax x]^2 (Rodrigues)
+        Rl = _mat_axpy(mat_from_array(chain, b + CJ_ROT), s, mat_from_array(chain, b + CJ_ROT_K),
+                       1.0 - c, mat_from_array(chain, b + CJ_ROT_K2))
+        if k == 0:  # the root frame has the body's axes
+            R = Rl
+            a = vec3(chain, b + CJ_AXIS_P)
+        else:
+            R = _matmul(Rp, Rl)
+            a = matvec(Rp, vec3(chain, b + CJ_AXIS_P))
+    return R, o, a
+
+
+@kernel
+def _link_inertia(chain: np.ndarray, k: int, R: Mat3, o: Vec3) -> tuple[Vec3, float, Vec3, Mat3]:
+    """Link ``k``'s CoM ``p`` (body axes, from O_h), mass ``m``, first moment ``h = m p`` and
+    inertia about O_h ``J = R I R^T + m (|p|^2 I - p p^T)``, without the load."""
+    b = CHAIN_HEAD + k * CHAIN_STRIDE
+    m = chain[b + CJ_MASS]
+    p = add(o, matvec(R, vec3(chain, b + CJ_COM)))
+    if chain[b + CJ_DIAG] != 0.0:
+        Jc = _congruence_diag(R, chain[b + CJ_INERTIA], chain[b + CJ_INERTIA + 4], chain[b + CJ_INERTIA + 8])
+    else:
+        Jc = _congruence(R, mat_from_array(chain, b + CJ_INERTIA))
+    return p, m, scale(p, m), _sym_add(Jc, point_inertia(m, p))
+
+
+@kernel
+def _store_link(kin: np.ndarray, k: int, R: Mat3, o: Vec3, a: Vec3, t: Vec3, p: Vec3, m: float, h: Vec3,
+                J: Mat3) -> None:
+    kb = KIN_HEAD + k * KIN_STRIDE
+    _store9(kin, kb + KL_R, R)
+    _store3(kin, kb + KL_O, o)
+    _store3(kin, kb + KL_A, a)
+    _store3(kin, kb + KL_T, t)
+    _store3(kin, kb + KL_P, p)
+    kin[kb + KL_M] = m
+    _store3(kin, kb + KL_H, h)
+    _store9(kin, kb + KL_J, J)
+
+
 @block
 def chain_fk(chain: np.ndarray, th, m_load: float, kin: np.ndarray) -> None:
     """Fill ``kin`` (length ``>= kin_size(n)``) at joint angles ``th`` (rad, length ``>= n``) with
@@ -303,44 +437,18 @@ def chain_fk(chain: np.ndarray, th, m_load: float, kin: np.ndarray) -> None:
     tip = int(chain[C_TIP])
     kin[K_N] = n
     kin[K_TIP] = tip
-    Rp = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-    op = vec3(chain, C_PIVOT)
+    R = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    o = vec3(chain, C_PIVOT)
     pee = (0.0, 0.0, 0.0)
     for k in range(n):
-        b = CHAIN_HEAD + k * CHAIN_STRIDE
-        c = math.cos(th[k])
-        s = math.sin(th[k])
-        # joint rotation in the parent frame: Ro Rot(axis, theta) = Ro + s Ro[ax x] + (1 - c) Ro[ax x]^2
-        Rl = _mat_axpy(mat_from_array(chain, b + CJ_ROT), s, mat_from_array(chain, b + CJ_ROT_K),
-                       1.0 - c, mat_from_array(chain, b + CJ_ROT_K2))
-        if k == 0:  # the root frame has the body's axes
-            R = Rl
-            o = add(op, vec3(chain, b + CJ_XYZ))
-            a = vec3(chain, b + CJ_AXIS_P)
-        else:
-            R = _matmul(Rp, Rl)
-            o = add(op, matvec(Rp, vec3(chain, b + CJ_XYZ)))
-            a = matvec(Rp, vec3(chain, b + CJ_AXIS_P))
-        m = chain[b + CJ_MASS]
-        p = add(o, matvec(R, vec3(chain, b + CJ_COM)))
-        J = _sym_add(_congruence(R, mat_from_array(chain, b + CJ_INERTIA)), point_inertia(m, p))
-        h = scale(p, m)
+        R, o, a = _fk_link(chain, k, R, o, th[k])
+        p, m, h, J = _link_inertia(chain, k, R, o)
         if k == tip:
             pee = add(o, matvec(R, vec3(chain, C_TIP_OFFSET)))
             m += m_load
             h = add(h, scale(pee, m_load))
             J = _sym_add(J, point_inertia(m_load, pee))
-        kb = KIN_HEAD + k * KIN_STRIDE
-        _store9(kin, kb + KL_R, R)
-        _store3(kin, kb + KL_O, o)
-        _store3(kin, kb + KL_A, a)
-        _store3(kin, kb + KL_T, cross(o, a))
-        _store3(kin, kb + KL_P, p)
-        kin[kb + KL_M] = m
-        _store3(kin, kb + KL_H, h)
-        _store9(kin, kb + KL_J, J)
-        Rp = R
-        op = o
+        _store_link(kin, k, R, o, a, cross(o, a), p, m, h, J)
     _store3(kin, K_PEE, pee)
     # subtree composites, tip to root
     mS = 0.0
@@ -558,6 +666,304 @@ def chain_bias(kin: np.ndarray, thd, g_body: Vec3, fs: np.ndarray, b: np.ndarray
         b[j] = dot(vec3(kin, kb + KL_A), vec3(fs, 6 * j)) + dot(vec3(kin, kb + KL_T), vec3(fs, 6 * j + 3))
 
 
+@kernel
+def _to_local(v: Vec3, i: int) -> Vec3:
+    """Body components -> the planar path's local ``(e_i, e_{i+1}, e_{i+2})`` (cyclic, right-handed)."""
+    if i == 0:
+        return v
+    if i == 1:
+        return (v[1], v[2], v[0])
+    return (v[2], v[0], v[1])
+
+
+@kernel
+def _to_body(v: Vec3, i: int) -> Vec3:
+    """Inverse of :func:`_to_local`."""
+    if i == 0:
+        return v
+    if i == 1:
+        return (v[2], v[0], v[1])
+    return (v[1], v[2], v[0])
+
+
+@kernel
+def _mat_to_local(A: Mat3, i: int) -> Mat3:
+    """``P A P^T``: rows and columns permuted as :func:`_to_local`."""
+    r = _to_local(A, i)
+    return (_to_local(r[0], i), _to_local(r[1], i), _to_local(r[2], i))
+
+
+@kernel
+def _mat_to_body(A: Mat3, i: int) -> Mat3:
+    """Inverse of :func:`_mat_to_local`."""
+    r = _to_body(A, i)
+    return (_to_body(r[0], i), _to_body(r[1], i), _to_body(r[2], i))
+
+
+@kernel
+def chain_planar_axis(chain: np.ndarray) -> int:
+    """``i`` when every joint axis is exactly ``+-e_i`` and every origin rotation exactly the identity
+    (the packed per-joint flags, found at packing): then ``R_k = Rot(e_i, phi_k)`` with the cumulative
+    angle ``phi_k = sum_{j<=k} sign_j theta_j`` and the planar path applies; else -1 (also without an arm)."""
+    n = int(chain[C_N])
+    if n == 0:
+        return -1
+    i = chain[CHAIN_HEAD + CJ_AXIS_IDX]
+    if i < 0.0:
+        return -1
+    for k in range(n):
+        b = CHAIN_HEAD + k * CHAIN_STRIDE
+        if chain[b + CJ_AXIS_IDX] != i or chain[b + CJ_ROT_ID] == 0.0:
+            return -1
+    return int(i)
+
+
+@kernel
+def _planar_paper_terms(
+    chain: np.ndarray, i: int, th, thd, w: Vec3, g_body: Vec3, m_load: float, kin: np.ndarray, M: np.ndarray,
+    b: np.ndarray, fs: np.ndarray
+) -> tuple[Mat3, Vec3, Vec3]:
+    """:func:`chain_paper_terms` for a planar chain (:func:`chain_planar_axis` ``= i``), the same results.
+
+    In local axes ``(x, y, z) = (e_i, e_{i+1}, e_{i+2})`` link ``k`` turns about x by ``phi_k`` (one
+    sin/cos of the cumulative angle per joint), so ``a_k = (sign_k, 0, 0)``, ``t_k = o_k x a_k =
+    sign_k (0, o_z, -o_y)``, and ``R I R^T`` keeps ``I_xx``, turns ``(I_xy, I_xz)`` by ``phi`` and
+    the y-z block by the 2-D congruence. The base-at-rest RNEA has ``Vw = (omega, 0, 0)``,
+    ``Vv = (0, v_y, v_z)`` and ``Aw = Vw x a = 0`` exactly; ``Av = -g_body + (0, Av_y, Av_z)``: the
+    in-plane recursion is scalar, gravity's x component enters the out-of-plane force only. The
+    link forces, ``J_dot omega`` and the inertias keep their full 3-D terms (out-of-plane CoM
+    offsets and products of inertia act there); the CRBA column uses ``s_i . f`` with the zeros of
+    ``s_i`` dropped."""
+    n = int(chain[C_N])
+    tip = int(chain[C_TIP])
+    kin[K_N] = n
+    kin[K_TIP] = tip
+    wl = _to_local(w, i)
+    gl = _to_local(g_body, i)
+    o = _to_local(vec3(chain, C_PIVOT), i)
+    tl = _to_local(vec3(chain, C_TIP_OFFSET), i)
+    phi = 0.0
+    cp = 1.0  # cos, sin of the parent's angle phi_{k-1} (the root frame: body axes)
+    sp = 0.0
+    pee = (0.0, 0.0, 0.0)
+    om = 0.0  # Vw = (om, 0, 0)
+    vy = 0.0  # Vv = (0, vy, vz)
+    vz = 0.0
+    avx = -gl[0]  # Av = (avx, avy, avz); Aw = 0
+    avy = -gl[1]
+    avz = -gl[2]
+    jx = 0.0
+    jy = 0.0
+    jz = 0.0
+    for k in range(n):
+        bk = CHAIN_HEAD + k * CHAIN_STRIDE
+        sg = chain[bk + CJ_AXIS_SIGN]
+        xyz = _to_local(vec3(chain, bk + CJ_XYZ), i)
+        o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
+        phi += sg * th[k]
+        c = math.cos(phi)
+        s = math.sin(phi)
+        cl = _to_local(vec3(chain, bk + CJ_COM), i)
+        m = chain[bk + CJ_MASS]
+        p = (o[0] + cl[0], o[1] + c * cl[1] - s * cl[2], o[2] + s * cl[1] + c * cl[2])
+        Il = _mat_to_local(mat_from_array(chain, bk + CJ_INERTIA), i)
+        ixy = Il[0][1]
+        ixz = Il[0][2]
+        iyy = Il[1][1]
+        iyz = Il[1][2]
+        izz = Il[2][2]
+        cc = c * c
+        ss = s * s
+        cs = c * s
+        rxy = c * ixy - s * ixz
+        rxz = s * ixy + c * ixz
+        ryz = cs * (iyy - izz) + (cc - ss) * iyz
+        Jc = ((Il[0][0], rxy, rxz), (rxy, cc * iyy - 2.0 * cs * iyz + ss * izz, ryz),
+              (rxz, ryz, ss * iyy + 2.0 * cs * iyz + cc * izz))
+        h = scale(p, m)
+        J = _sym_add(Jc, point_inertia(m, p))
+        if k == tip:
+            pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+            m += m_load
+            h = add(h, scale(pee, m_load))
+            J = _sym_add(J, point_inertia(m_load, pee))
+        ty = sg * o[2]
+        tz = -sg * o[1]
+        _store_link(kin, k, _mat_to_body(((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c)), i), _to_body(o, i),
+                    _to_body((sg, 0.0, 0.0), i), _to_body((0.0, ty, tz), i), _to_body(p, i), m, _to_body(h, i),
+                    _mat_to_body(J, i))
+        cp = c
+        sp = s
+        # RNEA forward, base at rest: V += s_k qd, A += (V x s_k) qd
+        qd = thd[k]
+        om += sg * qd
+        vy += ty * qd
+        vz += tz * qd
+        avy += (sg * vz - om * tz) * qd
+        avz += (om * ty - sg * vy) * qd
+        # I V = (J Vw + h x Vv, m Vv - h x Vw); its x part never meets Vw = (om, 0, 0)
+        n1 = om * J[1][0] - h[0] * vz
+        n2 = om * J[2][0] + h[0] * vy
+        f1 = m * vy - om * h[2]
+        f2 = m * vz + om * h[1]
+        # f = (h x Av + Vw x IVn + Vv x IVf, m Av + Vw x IVf)
+        fn = (h[1] * avz - h[2] * avy + vy * f2 - vz * f1, h[2] * avx - h[0] * avz - om * n2,
+              h[0] * avy - h[1] * avx + om * n1)
+        ff = (m * avx, m * avy - om * f2, m * avz + om * f1)
+        _store3(fs, 6 * k, _to_body(fn, i))
+        _store3(fs, 6 * k + 3, _to_body(ff, i))
+        # dJ_k/dt w = Vw x (J w) - J (Vw x w) + 2 (h . Vv) w - h (Vv . w) - Vv (h . w)
+        Jw = matvec(J, wl)
+        hv = 2.0 * (h[1] * vy + h[2] * vz)
+        vw = vy * wl[1] + vz * wl[2]
+        hw = dot(h, wl)
+        jx += -om * (J[0][2] * wl[1] - J[0][1] * wl[2]) + hv * wl[0] - h[0] * vw
+        jy += -om * Jw[2] - om * (J[1][2] * wl[1] - J[1][1] * wl[2]) + hv * wl[1] - h[1] * vw - vy * hw
+        jz += om * Jw[1] - om * (J[2][2] * wl[1] - J[2][1] * wl[2]) + hv * wl[2] - h[2] * vw - vz * hw
+    _store3(kin, K_PEE, _to_body(pee, i))
+    mS = 0.0
+    hS = (0.0, 0.0, 0.0)
+    JS = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    Fn = (0.0, 0.0, 0.0)
+    Ff = (0.0, 0.0, 0.0)
+    for j in range(n - 1, -1, -1):  # subtree composites and forces in body axes, as chain_paper_terms
+        kb = KIN_HEAD + j * KIN_STRIDE
+        mS += kin[kb + KL_M]
+        hS = add(hS, vec3(kin, kb + KL_H))
+        JS = mat_add(JS, mat_from_array(kin, kb + KL_J))
+        kin[kb + KL_MS] = mS
+        _store3(kin, kb + KL_HS, hS)
+        _store9(kin, kb + KL_JS, JS)
+        sg = chain[CHAIN_HEAD + j * CHAIN_STRIDE + CJ_AXIS_SIGN]
+        t = vec3(kin, kb + KL_T)
+        Fn = add(Fn, vec3(fs, 6 * j))
+        Ff = add(Ff, vec3(fs, 6 * j + 3))
+        _store3(fs, 6 * j, Fn)
+        _store3(fs, 6 * j + 3, Ff)
+        b[j] = sg * Fn[i] + dot(t, Ff)
+        # CRBA column j, local axes: f = I_Sj s_j; only f_n,x and f_f,(y, z) meet s_i
+        hl = _to_local(hS, i)
+        tlj = _to_local(t, i)
+        cn0 = sg * JS[i][i] + hl[1] * tlj[2] - hl[2] * tlj[1]
+        cf1 = mS * tlj[1] - sg * hl[2]
+        cf2 = mS * tlj[2] + sg * hl[1]
+        M[j * n + j] = sg * cn0 + tlj[1] * cf1 + tlj[2] * cf2
+        for q in range(j):
+            ib = KIN_HEAD + q * KIN_STRIDE
+            ti = _to_local(vec3(kin, ib + KL_T), i)
+            v = chain[CHAIN_HEAD + q * CHAIN_STRIDE + CJ_AXIS_SIGN] * cn0 + ti[1] * cf1 + ti[2] * cf2
+            M[q * n + j] = v
+            M[j * n + q] = v
+    kin[K_MARM] = mS
+    _store3(kin, K_HARM, hS)
+    _store9(kin, K_JARM, JS)
+    return JS, hS, _to_body((jx, jy, jz), i)
+
+
+@block
+def chain_paper_terms(
+    chain: np.ndarray, th, thd, w: Vec3, g_body: Vec3, m_load: float, kin: np.ndarray, M: np.ndarray,
+    b: np.ndarray, fs: np.ndarray
+) -> tuple[Mat3, Vec3, Vec3]:
+    """Everything the paper plant (Eq. 5-6, corrected) needs of the arm, in one pass: the same
+    results as :func:`chain_fk` (``kin`` filled alike), then :func:`chain_mass_matrix` (``M``,
+    kg m^2, n x n), :func:`chain_bias` (``b = C thd + G``, N m, length n; ``fs`` the subtree
+    forces, ``>= 6 n``) and :func:`chain_inertia_rate_times`, to round-off.
+
+    ``th``, ``thd``: joint angles (rad) and rates (rad/s); ``w``: body rate (rad/s, body axes);
+    ``g_body``: gravity in body axes (m/s^2); ``m_load``: carried load (kg). Returns
+    ``(J_arm, h_arm, J_dot omega)``: ``J_tot - J_h`` (kg m^2), ``m_arm zeta`` (kg m; ``tau_arm =
+    h_arm x g_body``) and ``J_dot omega`` (kg m^2/s^2).
+
+    Why it is cheaper than the separate calls: link ``k``'s record is used while in registers.
+    The forward pass runs the RNEA velocities ``V_k = (Vw, Vv) = sum_{j<=k} s_j thd_j`` and
+    accelerations, and ``J_dot omega`` per link rather than per subtree: ``dJ_k/dt`` of a body
+    moving with ``V_k`` is the subtree formula with ``(a_j, t_j)`` replaced by ``(Vw, Vv)``, so
+    ``J_dot omega = sum_k Vw x (J_k w) - J_k (Vw x w) + 2 (h_k . Vv) w - h_k (Vv . w) - Vv (h_k . w)``
+    (the same sum over joints and links, reordered). One backward pass then forms the subtree
+    composites, the subtree forces with ``b_j = s_j . F_j``, and the CRBA column ``j``.
+
+    A planar chain (:func:`chain_planar_axis`: all axes ``+-e_i``, identity origin rotations; the
+    paper arm, quad-hook) takes :func:`_planar_paper_terms`: the same results, scalar recursions."""
+    pa = chain_planar_axis(chain)
+    if pa == 0:  # axis +-e_x (the paper arm, quad-hook): a literal axis, so the axis permutations fold away
+        return _planar_paper_terms(chain, 0, th, thd, w, g_body, m_load, kin, M, b, fs)
+    if pa > 0:
+        return _planar_paper_terms(chain, pa, th, thd, w, g_body, m_load, kin, M, b, fs)
+    n = int(chain[C_N])
+    tip = int(chain[C_TIP])
+    kin[K_N] = n
+    kin[K_TIP] = tip
+    R = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    o = vec3(chain, C_PIVOT)
+    pee = (0.0, 0.0, 0.0)
+    Vw = (0.0, 0.0, 0.0)
+    Vv = (0.0, 0.0, 0.0)
+    Aw = (0.0, 0.0, 0.0)
+    Av = (-g_body[0], -g_body[1], -g_body[2])
+    jdw = (0.0, 0.0, 0.0)
+    for k in range(n):
+        R, o, a = _fk_link(chain, k, R, o, th[k])
+        p, m, h, J = _link_inertia(chain, k, R, o)
+        if k == tip:
+            pee = add(o, matvec(R, vec3(chain, C_TIP_OFFSET)))
+            m += m_load
+            h = add(h, scale(pee, m_load))
+            J = _sym_add(J, point_inertia(m_load, pee))
+        t = cross(o, a)
+        _store_link(kin, k, R, o, a, t, p, m, h, J)
+        # RNEA forward (as _rnea, base at rest): f_k = I_k A_k + V_k x* I_k V_k
+        qd = thd[k]
+        Vw = add(Vw, scale(a, qd))
+        Vv = add(Vv, scale(t, qd))
+        Aw = add(Aw, scale(cross(Vw, a), qd))
+        Av = add(Av, scale(add(cross(Vw, t), cross(Vv, a)), qd))
+        IVn = add(matvec(J, Vw), cross(h, Vv))
+        IVf = sub(scale(Vv, m), cross(h, Vw))
+        fn = add(add(matvec(J, Aw), cross(h, Av)), add(cross(Vw, IVn), cross(Vv, IVf)))
+        ff = add(sub(scale(Av, m), cross(h, Aw)), cross(Vw, IVf))
+        _store3(fs, 6 * k, fn)
+        _store3(fs, 6 * k + 3, ff)
+        # dJ_k/dt w, link k moving with V_k
+        v = sub(cross(Vw, matvec(J, w)), matvec(J, cross(Vw, w)))
+        v = add(v, sub(scale(w, 2.0 * dot(h, Vv)), add(scale(h, dot(Vv, w)), scale(Vv, dot(h, w)))))
+        jdw = add(jdw, v)
+    _store3(kin, K_PEE, pee)
+    mS = 0.0
+    hS = (0.0, 0.0, 0.0)
+    JS = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    Fn = (0.0, 0.0, 0.0)
+    Ff = (0.0, 0.0, 0.0)
+    for j in range(n - 1, -1, -1):
+        kb = KIN_HEAD + j * KIN_STRIDE
+        mS += kin[kb + KL_M]
+        hS = add(hS, vec3(kin, kb + KL_H))
+        JS = mat_add(JS, mat_from_array(kin, kb + KL_J))
+        kin[kb + KL_MS] = mS
+        _store3(kin, kb + KL_HS, hS)
+        _store9(kin, kb + KL_JS, JS)
+        a = vec3(kin, kb + KL_A)
+        t = vec3(kin, kb + KL_T)
+        Fn = add(Fn, vec3(fs, 6 * j))
+        Ff = add(Ff, vec3(fs, 6 * j + 3))
+        _store3(fs, 6 * j, Fn)
+        _store3(fs, 6 * j + 3, Ff)
+        b[j] = dot(a, Fn) + dot(t, Ff)
+        # CRBA column j: f = I_Sj s_j, M_ij = s_i . f (i <= j)
+        cn = add(matvec(JS, a), cross(hS, t))
+        cf = sub(scale(t, mS), cross(hS, a))
+        M[j * n + j] = dot(a, cn) + dot(t, cf)
+        for i in range(j):
+            ib = KIN_HEAD + i * KIN_STRIDE
+            v = dot(vec3(kin, ib + KL_A), cn) + dot(vec3(kin, ib + KL_T), cf)
+            M[i * n + j] = v
+            M[j * n + i] = v
+    kin[K_MARM] = mS
+    _store3(kin, K_HARM, hS)
+    _store9(kin, K_JARM, JS)
+    return JS, hS, jdw
+
+
 @block
 def chain_floating_assemble(
     kin: np.ndarray,
@@ -620,4 +1026,4 @@ def chain_floating_assemble(
         )
 
 
-solve_spd = _cholesky_solve  # ``solve_spd(M, r, N)``: M x = r in place (r becomes x), M overwritten
+solve_spd = cholesky_solve  # ``solve_spd(M, r, N)``: M x = r in place (r becomes x), M overwritten

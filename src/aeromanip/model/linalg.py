@@ -7,7 +7,9 @@ an array at the edges.
 
 from __future__ import annotations
 
-from aeromanip._jit import kernel
+import math
+
+from aeromanip._jit import block, kernel
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -100,3 +102,42 @@ def solve2(a00: float, a01: float, a10: float, a11: float, b0: float, b1: float)
     """``A^-1 b`` for a nonsingular 2x2 ``A = [[a00, a01], [a10, a11]]``."""
     inv_det = 1.0 / (a00 * a11 - a01 * a10)
     return (a11 * b0 - a01 * b1) * inv_det, (a00 * b1 - a10 * b0) * inv_det
+
+
+@kernel
+def point_inertia(m: float, r: Vec3) -> Mat3:
+    """``m (|r|^2 I - r r^T) = -m [r x]^2`` (kg m^2): a point mass ``m`` (kg) at ``r`` (m) about the
+    origin (Huygens-Steiner; the sign Eq. 12 of the paper prints wrong)."""
+    rr = dot(r, r)
+    return (
+        (m * (rr - r[0] * r[0]), -m * r[0] * r[1], -m * r[0] * r[2]),
+        (-m * r[1] * r[0], m * (rr - r[1] * r[1]), -m * r[1] * r[2]),
+        (-m * r[2] * r[0], -m * r[2] * r[1], m * (rr - r[2] * r[2])),
+    )
+
+
+@block
+def cholesky_solve(M, r, n: int) -> None:
+    """Solve ``M x = r`` in place (``r`` becomes ``x``) for SPD ``M`` (row-major n x n, overwritten
+    by its Cholesky factor ``L`` in the lower triangle): ``M = L L^T``, then ``L y = r``, ``L^T x = y``."""
+    for j in range(n):
+        s = M[j * n + j]
+        for k in range(j):
+            s -= M[j * n + k] * M[j * n + k]
+        d = math.sqrt(s)
+        M[j * n + j] = d
+        for i in range(j + 1, n):
+            s = M[i * n + j]
+            for k in range(j):
+                s -= M[i * n + k] * M[j * n + k]
+            M[i * n + j] = s / d
+    for i in range(n):  # L y = r
+        s = r[i]
+        for k in range(i):
+            s -= M[i * n + k] * r[k]
+        r[i] = s / M[i * n + i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        s = r[i]
+        for k in range(i + 1, n):
+            s -= M[k * n + i] * r[k]
+        r[i] = s / M[i * n + i]

@@ -6,32 +6,30 @@ import numpy as np
 
 from aeromanip.config.schema import Config
 from aeromanip.model import layout as L
-from aeromanip.model.rotors import allocation_matrix, hexacopter_positions
+from aeromanip.model.chain import CHAIN_SIZE, chain_fk, chain_gravity_torque, kin_size, pack_chain
+from aeromanip.model.rotors import wrench_pinv
+from aeromanip.vehicle.allocation import allocation_of as _wrench_matrix_of
+from aeromanip.vehicle.build import vehicle_spec
+from aeromanip.vehicle.spec import VehicleSpec
 
 
 def rotor_positions(cfg: Config) -> np.ndarray:
     """Rotor positions in body axes, shape (n, 3), m."""
-    return hexacopter_positions(cfg.rotors.radius, np.array(cfg.rotors.angles_deg))
+    from aeromanip.vehicle.build import rotor_positions as positions
+
+    return positions(cfg)
 
 
-def build_params(cfg: Config, load_attached: bool | None = None) -> np.ndarray:
-    """The parameter vector (layout.py) of ``cfg``; ``load_attached`` overrides ``load.attached``."""
+def params_of_spec(v: VehicleSpec, cfg: Config, load_attached: bool | None = None) -> np.ndarray:
+    """The parameter vector (layout.py) of the vehicle ``v``; environment, drag and load from ``cfg``."""
     r = cfg.rotors
     attached = cfg.load.attached if load_attached is None else load_attached
-    n = len(r.angles_deg)
+    n = v.n_rotors
     par = np.zeros(L.N_PAR)
     par[L.P_G] = cfg.environment.gravity
-    par[L.P_M_HEXA] = cfg.body.mass
-    par[L.P_J_HEXA : L.P_J_HEXA + 9] = np.array(cfg.body.inertia).ravel()
-    l1, l2 = cfg.arm.link1, cfg.arm.link2
-    par[L.P_M1], par[L.P_M2] = l1.mass, l2.mass
-    par[L.P_L1], par[L.P_L2] = l1.length, l2.length
-    par[L.P_LC1], par[L.P_LC2] = l1.com, l2.com
-    par[L.P_JC1 : L.P_JC1 + 3] = l1.inertia
-    par[L.P_JC2 : L.P_JC2 + 3] = l2.inertia
-    par[L.P_PIVOT : L.P_PIVOT + 3] = cfg.arm.pivot
+    par[L.P_M_HEXA] = v.body_mass
+    par[L.P_J_HEXA : L.P_J_HEXA + 9] = np.array(v.body_inertia, dtype=float).ravel()
     par[L.P_M_LOAD] = cfg.load.mass if attached else 0.0
-    par[L.P_TAU_J_MAX : L.P_TAU_J_MAX + 2] = cfg.arm.torque_limit
     par[L.P_DRAG_LIN] = cfg.drag.linear
     par[L.P_DRAG_ROT] = cfg.drag.angular
     par[L.P_N_ROT] = n
@@ -39,23 +37,49 @@ def build_params(cfg: Config, load_attached: bool | None = None) -> np.ndarray:
     par[L.P_F_MAX] = r.thrust_max
     par[L.P_T_ROT] = r.time_constant
     par[L.P_C_YAW] = r.yaw_moment_coefficient
-    pos = rotor_positions(cfg)
+    pos = np.array([rot.position for rot in v.rotors], dtype=float).reshape(n, 3)
+    dirs = np.array([rot.direction for rot in v.rotors], dtype=float).reshape(n, 3)
     par[L.P_ROT_POS : L.P_ROT_POS + 3 * n] = pos.ravel()
-    par[L.P_ROT_SPIN : L.P_ROT_SPIN + n] = r.spin
-    B = allocation_matrix(pos, r.spin, r.yaw_moment_coefficient)
-    Bfull = np.zeros((4, L.MAX_ROTORS))
+    par[L.P_ROT_DIR : L.P_ROT_DIR + 3 * n] = dirs.ravel()
+    par[L.P_ROT_SPIN : L.P_ROT_SPIN + n] = [rot.spin for rot in v.rotors]
+    B = _wrench_matrix_of(v.rotors)
+    Bfull = np.zeros((6, L.MAX_ROTORS))
     Bfull[:, :n] = B
-    par[L.P_ALLOC : L.P_ALLOC + 4 * L.MAX_ROTORS] = Bfull.ravel()
-    pinv = np.zeros((L.MAX_ROTORS, 4))
-    pinv[:n] = B.T @ np.linalg.inv(B @ B.T)
-    par[L.P_ALLOC_PINV : L.P_ALLOC_PINV + 4 * L.MAX_ROTORS] = pinv.ravel()
+    par[L.P_ALLOC : L.P_ALLOC + 6 * L.MAX_ROTORS] = Bfull.ravel()
+    pinv = np.zeros((L.MAX_ROTORS, 6))
+    pinv[:n] = wrench_pinv(B)
+    par[L.P_ALLOC_PINV : L.P_ALLOC_PINV + 6 * L.MAX_ROTORS] = pinv.ravel()
+    par[L.P_CHAIN : L.P_CHAIN + CHAIN_SIZE] = pack_chain(v.arm)
     return par
 
 
+def build_params(cfg: Config, load_attached: bool | None = None) -> np.ndarray:
+    """The parameter vector (layout.py) of ``cfg``'s vehicle (:func:`aeromanip.vehicle.build.vehicle_spec`:
+    body mass and inertia with a URDF root link lumped in, rotors, the arm as a packed chain);
+    ``load_attached`` overrides ``load.attached``."""
+    return params_of_spec(vehicle_spec(cfg), cfg, load_attached)
+
+
 def allocation_of(par: np.ndarray) -> np.ndarray:
-    """The 4 x n allocation matrix stored in a parameter vector."""
+    """The 6 x n wrench matrix ``B`` stored in a parameter vector."""
     n = int(par[L.P_N_ROT])
-    return par[L.P_ALLOC : L.P_ALLOC + 4 * L.MAX_ROTORS].reshape(4, L.MAX_ROTORS)[:, :n].copy()
+    return par[L.P_ALLOC : L.P_ALLOC + 6 * L.MAX_ROTORS].reshape(6, L.MAX_ROTORS)[:, :n].copy()
+
+
+def pinv_of(par: np.ndarray) -> np.ndarray:
+    """The stored pseudo-inverse ``B^+`` (n x 6)."""
+    n = int(par[L.P_N_ROT])
+    return par[L.P_ALLOC_PINV : L.P_ALLOC_PINV + 6 * L.MAX_ROTORS].reshape(L.MAX_ROTORS, 6)[:n].copy()
+
+
+def chain_of(par: np.ndarray) -> np.ndarray:
+    """The packed chain block of a parameter vector (a view)."""
+    return par[L.P_CHAIN : L.P_CHAIN + CHAIN_SIZE]
+
+
+def n_joints_of(par: np.ndarray) -> int:
+    """The arm's joint count stored in ``par``."""
+    return int(L.n_joints(par))
 
 
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -74,34 +98,49 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def initial_state(cfg: Config, par: np.ndarray) -> np.ndarray:
-    """The state vector of ``cfg.initial``; rotors start at the hover trim (:func:`hover_trim`)."""
+    """The state vector of ``cfg.initial`` (one angle and rate per joint); rotors start at the
+    hover trim (:func:`hover_trim`)."""
     ini = cfg.initial
     n = int(par[L.P_N_ROT])
-    x = np.zeros(L.state_size(n))
+    nj = n_joints_of(par)
+    th = np.radians(np.asarray(ini.theta_deg, dtype=float))
+    thd = np.radians(np.asarray(ini.theta_rate_deg, dtype=float))
+    if th.size != nj or thd.size != nj:
+        raise ValueError(f"initial.theta_deg / theta_rate_deg: {th.size} / {thd.size} values for {nj} joints")
+    x = np.zeros(L.state_size(n, nj))
     x[L.X_P : L.X_P + 3] = ini.position
     x[L.X_V : L.X_V + 3] = ini.velocity
     x[L.X_Q : L.X_Q + 4] = euler_to_quat(*np.radians(ini.attitude_deg))
     x[L.X_W : L.X_W + 3] = ini.rate
-    x[L.X_TH : L.X_TH + 2] = np.radians(ini.theta_deg)
-    x[L.X_THD : L.X_THD + 2] = np.radians(ini.theta_rate_deg)
-    x[L.X_F : L.X_F + n] = hover_trim(x, par)
+    x[L.X_TH : L.X_TH + nj] = th
+    x[L.X_TH + nj : L.X_TH + 2 * nj] = thd
+    x[L.X_TH + 2 * nj : L.X_TH + 2 * nj + n] = hover_trim(x, par)
     return x
 
 
 def hover_trim(x: np.ndarray, par: np.ndarray) -> np.ndarray:
     """Rotor thrusts (N) that hold the weight and cancel the arm's gravity torque at the state's
-    arm pose and attitude (bounded allocation), so a run starts without a rotor-lag transient."""
-    from aeromanip.model.arm import arm_com, arm_gravity_torque, arm_mass, arm_positions, arm_trig
+    arm pose and attitude (bounded allocation of ``[0, 0, m_tot g, -tau_arm]``), so a run starts
+    without a rotor-lag transient."""
     from aeromanip.model.rotors import allocate
     from aeromanip.quat import rotmat
 
     n = int(par[L.P_N_ROT])
-    rho = arm_positions(arm_trig(x[L.X_TH : L.X_TH + 2]), par)
-    m_t = arm_mass(par)
+    nj = n_joints_of(par)
+    kin = np.zeros(kin_size(nj) + 1)
+    chain_fk(chain_of(par), x[L.X_TH : L.X_TH + nj].copy(), float(par[L.P_M_LOAD]), kin)
     g = par[L.P_G]
-    R = rotmat(x[L.X_Q : L.X_Q + 4])
-    tau_arm = arm_gravity_torque(R, arm_com(par, rho), m_t, g)
-    wrench = np.array([(par[L.P_M_HEXA] + m_t) * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]])
+    R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
+    tau_arm = np.array(chain_gravity_torque(kin, tuple(R.T @ np.array([0.0, 0.0, -g]))))
+    m_tot = par[L.P_M_HEXA] + arm_mass_of(par)
+    wrench = np.array([0.0, 0.0, m_tot * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]])
     f = np.zeros(n)
     allocate(wrench, par, f, np.zeros(2 * n))
     return f
+
+
+def arm_mass_of(par: np.ndarray) -> float:
+    """Links plus the carried load, kg (the compiled ``paper_plant.arm_mass``)."""
+    from aeromanip.model.paper_plant import arm_mass
+
+    return float(arm_mass(par))

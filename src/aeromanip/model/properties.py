@@ -1,4 +1,12 @@
-"""Mass properties and hover trim of a vehicle at an arm pose (the numpy edge for users)."""
+"""Mass properties and hover trim of any vehicle at an arm pose (the numpy edge for users).
+
+Computed from the vehicle description (:func:`aeromanip.vehicle.build.vehicle_spec`): the arm's
+quantities from the compiled chain (:mod:`aeromanip.model.chain`: ``m_arm``, ``zeta``,
+``J_tot``, ``tau_arm``, the end effector, Eq. 8-12 corrected, for any serial arm) and the hover
+thrusts from the vehicle's 6 x n wrench matrix by bounded least squares
+(:func:`aeromanip.vehicle.allocation.bounded_least_squares`), so tilted rotors are handled too.
+It reads no compiled parameter vector, so it does not change when that layout does.
+"""
 
 from __future__ import annotations
 
@@ -7,18 +15,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeromanip.config.schema import Config
-from aeromanip.model import layout as L
-from aeromanip.model.arm import arm_com, arm_gravity_torque, arm_mass, arm_positions, arm_trig, inertia_total
-from aeromanip.model.params import build_params
-from aeromanip.model.rotors import allocate
-from aeromanip.quat import rotmat
+from aeromanip.model import chain as C
+from aeromanip.vehicle import allocation as alloc
+from aeromanip.vehicle.build import vehicle_spec
+
+HOVER_RTOL = 1e-6  # relative wrench residual below which the hover is met within the bounds
 
 
 @dataclass(frozen=True)
 class MassProperties:
     """What a user sizing a vehicle needs at one arm pose, level hover (SI units, body axes)."""
 
-    theta: np.ndarray  # joint angles, rad, shape (2,)
+    theta: np.ndarray  # joint angles, rad, shape (n_joints,)
     load_attached: bool
     m_tot: float  # total mass, kg
     zeta: np.ndarray  # CoM of arm (and load) relative to O_h, m, shape (3,) (Eq. 9)
@@ -29,7 +37,7 @@ class MassProperties:
     hover_feasible: bool  # the hover wrench is met within the thrust bounds
     thrust_margin_low: float  # N, smallest hover thrust minus thrust_min
     thrust_margin_high: float  # N, thrust_max minus largest hover thrust
-    end_effector: np.ndarray  # m, shape (3,) (Eq. 10c corrected)
+    end_effector: np.ndarray  # m, shape (3,) (Eq. 10c corrected); zeros without an arm
 
     def as_json(self) -> dict:
         """Plain JSON types, keys as documented for ``aeromanip inspect --json``."""
@@ -50,35 +58,41 @@ class MassProperties:
 
 
 def mass_properties(cfg: Config, theta: np.ndarray, load_attached: bool | None = None) -> MassProperties:
-    """Mass properties at joint angles ``theta`` (rad) in level hover.
+    """Mass properties at joint angles ``theta`` (rad, one per joint) in level hover;
+    ``load_attached`` overrides ``load.attached`` (the load sits at the end effector).
 
-    ``hover_thrust_per_rotor`` solves Eq. 7 for ``[m_tot g, -tau_arm]`` with the bounded
-    allocation of :func:`aeromanip.model.rotors.allocate`.
-    """
-    par = build_params(cfg, load_attached)
-    th = np.asarray(theta, dtype=float)
-    trig = arm_trig(th)
-    rho = arm_positions(trig, par)
-    zeta = np.array(arm_com(par, rho))
-    m_t = arm_mass(par)
-    m_tot = par[L.P_M_HEXA] + m_t
-    g = par[L.P_G]
-    R = rotmat((1.0, 0.0, 0.0, 0.0))
-    tau_arm = np.array(arm_gravity_torque(R, tuple(zeta), m_t, g))
-    n = int(par[L.P_N_ROT])
-    f = np.zeros(n)
-    flags = allocate(np.array([m_tot * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]]), par, f, np.zeros(2 * n))
+    ``hover_thrust_per_rotor`` solves ``B f = [0, 0, m_tot g, -tau_arm]`` (body axes: force, then
+    torque about O_h) within the thrust bounds. Raises ValueError for a wrong number of angles."""
+    v = vehicle_spec(cfg)
+    th = np.ascontiguousarray(theta, dtype=float).reshape(-1)
+    if th.size != v.n_joints:
+        raise ValueError(f"theta: {th.size} angles for {v.n_joints} joints")
+    attached = cfg.load.attached if load_attached is None else load_attached
+    m_load = cfg.load.mass if attached and v.arm is not None else 0.0
+    chain = C.pack_chain(v.arm)
+    kin = np.zeros(C.KIN_SIZE)
+    C.chain_fk(chain, th, m_load, kin)
+    g = cfg.environment.gravity
+    m_arm = C.chain_mass(kin)
+    m_tot = v.body_mass + m_arm
+    zeta = np.array(C.chain_com(kin)) if m_arm > 0 else np.zeros(3)
+    J_tot = np.array(v.body_inertia, dtype=float) + np.array(C.chain_inertia(kin))
+    tau_arm = np.array(C.chain_gravity_torque(kin, (0.0, 0.0, -g)))  # level hover: g_body = R^T (-g e3)
+    B = alloc.allocation_of(v.rotors)
+    lo, hi = cfg.rotors.thrust_min, cfg.rotors.thrust_max
+    w = np.concatenate([[0.0, 0.0, m_tot * g], -tau_arm])
+    f, res = alloc.bounded_least_squares(B, w, lo, hi)
     return MassProperties(
         theta=th,
-        load_attached=bool(par[L.P_M_LOAD] > 0),
+        load_attached=bool(m_load > 0),
         m_tot=float(m_tot),
         zeta=zeta,
-        com_total=zeta * m_t / m_tot,
-        J_tot=np.array(inertia_total(trig, par, rho)),
+        com_total=zeta * m_arm / m_tot,
+        J_tot=J_tot,
         tau_arm=tau_arm,
         hover_thrust_per_rotor=f,
-        hover_feasible=flags == 0,
-        thrust_margin_low=float(f.min() - par[L.P_F_MIN]),
-        thrust_margin_high=float(par[L.P_F_MAX] - f.max()),
-        end_effector=np.array(rho[2]),
+        hover_feasible=bool(res <= HOVER_RTOL * max(1.0, float(np.linalg.norm(w)))),
+        thrust_margin_low=float(f.min() - lo),
+        thrust_margin_high=float(hi - f.max()),
+        end_effector=kin[C.K_PEE : C.K_PEE + 3].copy(),
     )

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import entry
-from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_F, X_Q
+from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_Q, n_joints, x_rotor
 from aeromanip.model.rotors import clip_thrust
 from aeromanip.quat import normalize_inplace
 from aeromanip.sim.plants import PLANT_SCRATCH, plant_derivative
@@ -47,8 +47,9 @@ def rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
         x[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     normalize_inplace(x, X_Q)
     if par[P_T_ROT] <= 0.0:
+        xf = x_rotor(n_joints(par))
         for i in range(int(par[P_N_ROT])):
-            x[X_F + i] = clip_thrust(f_cmd[i], par)
+            x[xf + i] = clip_thrust(f_cmd[i], par)
 
 
 @entry

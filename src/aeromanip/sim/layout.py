@@ -8,6 +8,7 @@ datasets of a run, docs/layouts.md its tables.
 
 from __future__ import annotations
 
+from aeromanip.control.layout import REFERENCE
 from aeromanip.layout import Field, Layout
 from aeromanip.model.full_plant import WS_FULL
 from aeromanip.model.layout import FIXED, N_RIGID, STATE
@@ -78,27 +79,10 @@ METRICS = Layout(
     ],
 )
 
-REFERENCE = Layout(
-    "reference",
-    "Position loop reference ``ref`` (sim.references.position_reference fills it).",
-    [
-        Field("position", 3, "m", "reference for O_h, world axes", dataset="position_reference"),
-        Field("velocity", 3, "m/s", "feed-forward velocity", dataset="velocity_reference"),
-        Field("acceleration", 3, "m/s^2", "feed-forward acceleration", dataset="acceleration_reference"),
-        Field("yaw", 1, "rad", "desired yaw", dataset="yaw_reference"),
-    ],
-)
-
-# the controllers and the loop index the reference with these (references.py still types its own)
-R_POSITION = REFERENCE.offset("position")
-R_VELOCITY = REFERENCE.offset("velocity")
-R_ACCELERATION = REFERENCE.offset("acceleration")
-R_YAW = REFERENCE.offset("yaw")
-N_REF = REFERENCE.size()
 
 # The log keeps its column order (campaign trajectory files store rows with a column map), so
 # its run-time widths come early: the compiled writer offsets the channels after them by
-# ``nx + n_rotors`` (LOG_ROW.after says which sizes precede each field; tests check it).
+# ``nx + n_rotors + n_joints`` (LOG_ROW.after says which sizes precede each field; tests check it).
 LOG_ROW = Layout(
     "log_row",
     "One row of a run's log, every ``log_every`` steps (``nx``: state length).",
@@ -127,11 +111,14 @@ WORK = Layout(
     [
         Field("ref", REFERENCE.size(), "mixed", "position loop reference at the last position update",
               layout=REFERENCE),
-        Field("wrench", 4, "N, N m", "[f_tot, tau] handed to the allocation"),
-        Field("tau_j", "n_joints", "N m", "joint torque commands (held between arm updates)"),
+        Field("wrench", 6, "N, N m", "[F_body, tau] handed to the allocation"),
+        Field("tau_j", "MAX_JOINTS", "N m", "joint torque commands (first n_joints used, held between arm updates)"),
         Field("f_cmd", "MAX_ROTORS", "N", "rotor thrust commands (first n_rot used, held between updates)"),
-        Field("tmp", "2*MAX_ROTORS + WS_FULL", "mixed", "controller scratch: allocation (2 n_rot) and the full model"),
-        Field("y", "N_RIGID + MAX_ROTORS", "mixed", "measurement: the state plus sensor noise (first nx used)"),
+        Field("tmp", "WS_FULL + 2*MAX_ROTORS", "mixed",
+              "controller scratch: the full model's (chain kinematics, (6+n)^2 system, RNEA), then the "
+              "allocation's (2 n_rot)"),
+        Field("y", "N_RIGID + 2*MAX_JOINTS + MAX_ROTORS", "mixed",
+              "measurement: the state plus sensor noise (first nx used)"),
         Field("alloc_flags", 1, "1", "allocation flags of the last attitude update"),
         Field("min_cos_tilt", 1, "1", "smallest cos(tilt) so far (starts at 2, above any cosine)"),
     ],

@@ -27,13 +27,24 @@ import numpy as np
 
 from aeromanip._jit import block, entry, kernel
 from aeromanip.control.controller import arm_update, attitude_update, position_update
-from aeromanip.control.layout import C_DT_ATT, C_DT_POS, C_USE_QUAT_FILTER, S_QD, S_QD_RAW
-from aeromanip.model.arm import arm_positions, arm_trig
-from aeromanip.model.layout import D_WIND, P_M_LOAD, P_N_ROT, X_F, X_P, X_Q, X_TH, X_THD, X_V, X_W
+from aeromanip.control.layout import C_DT_ATT, C_DT_POS, C_USE_QUAT_FILTER, N_REF, R_POSITION, S_QD, S_QD_RAW
+from aeromanip.control.references import position_reference
+from aeromanip.model.chain import (
+    C_PIVOT,
+    C_TIP,
+    C_TIP_OFFSET,
+    CHAIN_HEAD,
+    CHAIN_STRIDE,
+    CJ_ROT,
+    CJ_ROT_K,
+    CJ_ROT_K2,
+    CJ_XYZ,
+)
+from aeromanip.model.layout import D_WIND, N_RIGID, P_CHAIN, P_M_LOAD, P_N_ROT, X_P, X_Q, X_TH, X_V, X_W, n_joints
+from aeromanip.model.linalg import add, mat_from_array, matvec, vec3
 from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step
-from aeromanip.sim.layout import LOG_ROW, METRICS, N_REF, R_POSITION, SENSOR_NOISE, SETTINGS, WORK
-from aeromanip.sim.references import position_reference
+from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
 from aeromanip.sim.rng import normal, normal_pair
 
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
@@ -113,7 +124,6 @@ LOG_ALLOC_FLAGS = LOG_ROW.base_offset("alloc_flags")
 LOG_GRASPED = LOG_ROW.base_offset("grasped")
 LOG_EE = LOG_ROW.base_offset("ee")
 LOG_WIND = LOG_ROW.base_offset("wind")
-N_JOINT_TORQUES = LOG_ROW.width("tau_j")
 N_Q_D = LOG_ROW.width("q_d")
 N_EE = LOG_ROW.width("ee")
 N_WIND = LOG_ROW.width("wind")
@@ -127,51 +137,102 @@ W_Y = WORK.offset("y")
 W_ALLOC_FLAGS = WORK.offset("alloc_flags")
 W_MIN_COS_TILT = WORK.offset("min_cos_tilt")
 N_WRENCH = WORK.width("wrench")
+N_TAU_J = WORK.width("tau_j")
 N_TMP = WORK.width("tmp")
 N_WORK = WORK.size()
 
-# noise streams
-_ST_NOISE = 0  # 16 channels from here
+# noise streams (one Box-Muller pair per even stream; see :func:`measure`)
+_ST_NOISE = 0  # 16 channels from here: the rigid body and joints 1-2
+_ST_JOINTS_MORE = 16  # joint pairs 2, 3, ...: angles at 16 + 2 (j - 1), rates at 24 + 2 (j - 1)
 _ST_GUST = 32  # 3 axes
 
 
 def work_size(n_rot: int, nx: int) -> int:
     """Length of the scratch array :func:`simulate` needs (one length for every vehicle: the
-    scratch has room for MAX_ROTORS rotors)."""
+    scratch has room for MAX_ROTORS rotors and MAX_JOINTS joints)."""
     if n_rot > WORK.width("f_cmd") or nx > WORK.width("y"):
         raise ValueError(f"work_size: {n_rot} rotors / state of {nx} exceed the scratch's room")
     return N_WORK
 
 
-def log_layout(nx: int, n_rot: int) -> dict[str, slice]:
-    """Column slices of a log row for a state of length ``nx`` and ``n_rot`` rotors."""
-    return LOG_ROW.slices(nx=nx, n_rotors=n_rot)
+def _joints_of(nx: int, n_rot: int, n_joints: int | None) -> int:
+    nj = (nx - N_RIGID - n_rot) // 2 if n_joints is None else n_joints
+    if N_RIGID + 2 * nj + n_rot != nx:
+        raise ValueError(f"a state of {nx} entries does not hold {n_rot} rotors and {nj} joints")
+    return nj
 
 
-def LOG_CHANNELS(n_rot: int) -> tuple[tuple[str, int], ...]:
+def log_layout(nx: int, n_rot: int, n_joints: int | None = None) -> dict[str, slice]:
+    """Column slices of a log row for a state of length ``nx``, ``n_rot`` rotors and
+    ``n_joints`` joints (derived from ``nx`` when not given)."""
+    return LOG_ROW.slices(nx=nx, n_rotors=n_rot, n_joints=_joints_of(nx, n_rot, n_joints))
+
+
+def LOG_CHANNELS(n_rot: int, n_joints: int) -> tuple[tuple[str, int], ...]:
     """The log channels after ``t`` and ``x``, as (name, width)."""
-    return tuple((f.name, LOG_ROW.width(f.name, n_rotors=n_rot)) for f in LOG_ROW if f.name not in ("t", "x"))
+    return tuple(
+        (f.name, LOG_ROW.width(f.name, n_rotors=n_rot, n_joints=n_joints)) for f in LOG_ROW if f.name not in ("t", "x")
+    )
 
 
-def log_width(nx: int, n_rot: int) -> int:
-    return LOG_ROW.size(nx=nx, n_rotors=n_rot)
+def log_width(nx: int, n_rot: int, n_joints: int | None = None) -> int:
+    return LOG_ROW.size(nx=nx, n_rotors=n_rot, n_joints=_joints_of(nx, n_rot, n_joints))
+
+
+@kernel
+def end_effector_body(x: np.ndarray, par: np.ndarray):
+    """End effector in body axes from O_h, m (zeros without an arm): the chain's frames from the
+    root to the tip link only (one sin/cos per joint; the same rotations as ``chain_fk``)."""
+    nj = n_joints(par)
+    c0 = P_CHAIN
+    tip = int(par[c0 + C_TIP])
+    if nj == 0 or tip < 0:
+        return (0.0, 0.0, 0.0)
+    Rp = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    o = vec3(par, c0 + C_PIVOT)
+    for k in range(tip + 1):
+        b = c0 + CHAIN_HEAD + k * CHAIN_STRIDE
+        c = math.cos(x[X_TH + k])
+        s = math.sin(x[X_TH + k])
+        Ro = mat_from_array(par, b + CJ_ROT)
+        K1 = mat_from_array(par, b + CJ_ROT_K)
+        K2 = mat_from_array(par, b + CJ_ROT_K2)
+        d = 1.0 - c
+        Rl = (
+            (Ro[0][0] + s * K1[0][0] + d * K2[0][0], Ro[0][1] + s * K1[0][1] + d * K2[0][1],
+             Ro[0][2] + s * K1[0][2] + d * K2[0][2]),
+            (Ro[1][0] + s * K1[1][0] + d * K2[1][0], Ro[1][1] + s * K1[1][1] + d * K2[1][1],
+             Ro[1][2] + s * K1[1][2] + d * K2[1][2]),
+            (Ro[2][0] + s * K1[2][0] + d * K2[2][0], Ro[2][1] + s * K1[2][1] + d * K2[2][1],
+             Ro[2][2] + s * K1[2][2] + d * K2[2][2]),
+        )
+        o = add(o, matvec(Rp, vec3(par, b + CJ_XYZ)))
+        c1 = (Rl[0][0], Rl[1][0], Rl[2][0])
+        c2 = (Rl[0][1], Rl[1][1], Rl[2][1])
+        c3 = (Rl[0][2], Rl[1][2], Rl[2][2])
+        a1 = matvec(Rp, c1)
+        a2 = matvec(Rp, c2)
+        a3 = matvec(Rp, c3)
+        Rp = ((a1[0], a2[0], a3[0]), (a1[1], a2[1], a3[1]), (a1[2], a2[2], a3[2]))
+    return add(o, matvec(Rp, vec3(par, c0 + C_TIP_OFFSET)))
 
 
 @kernel
 def end_effector_world(x: np.ndarray, par: np.ndarray):
-    """End effector position in world axes, m (Eq. 10c corrected, rotated and translated)."""
-    rho = arm_positions(arm_trig((x[X_TH], x[X_TH + 1])), par)
-    r = rotate((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), rho[2])
+    """End effector position in world axes, m (the chain's tip, rotated and translated)."""
+    r = rotate((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), end_effector_body(x, par))
     return (x[X_P] + r[0], x[X_P + 1] + r[1], x[X_P + 2] + r[2])
 
 
 @kernel
-def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
+def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> None:
     """Sensor model: ``y`` = ``x`` plus noise drawn for step ``k`` (what the controllers see).
 
-    The 16 channels are drawn in Box-Muller pairs, pair ``j`` from stream ``_ST_NOISE + 2 j``:
+    The channels are drawn in Box-Muller pairs, pair ``j`` from stream ``_ST_NOISE + 2 j``:
     (p_x, p_y), (p_z, v_x), (v_y, v_z), (w_x, w_y), (w_z, a_x), (a_y, a_z), (theta_1, theta_2),
-    (rate_1, rate_2), a being the small attitude error. Without noise nothing is drawn."""
+    (rate_1, rate_2), a being the small attitude error; further joints in pairs (theta_3,
+    theta_4), ... from stream ``_ST_JOINTS_MORE``, their rates from ``_ST_JOINTS_MORE + 8`` (the
+    paper's two joints keep their streams). Without noise nothing is drawn."""
     for i in range(x.shape[0]):
         y[i] = x[i]
     sp = sv[SV_NOISE + SN_POSITION]
@@ -189,8 +250,6 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
     n6, n7 = normal_pair(seed, _ST_NOISE + 6, k)
     n8, n9 = normal_pair(seed, _ST_NOISE + 8, k)
     n10, n11 = normal_pair(seed, _ST_NOISE + 10, k)
-    n12, n13 = normal_pair(seed, _ST_NOISE + 12, k)
-    n14, n15 = normal_pair(seed, _ST_NOISE + 14, k)
     y[X_P] += sp * n0
     y[X_P + 1] += sp * n1
     y[X_P + 2] += sp * n2
@@ -205,14 +264,22 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int) -> None:
         qn = quat_mul((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]), dq)
         for i in range(4):
             y[X_Q + i] = qn[i]
-    y[X_TH] += se * n12
-    y[X_TH + 1] += se * n13
-    y[X_THD] += ser * n14
-    y[X_THD + 1] += ser * n15
+    xthd = X_TH + nj
+    for p in range((nj + 1) // 2):
+        st_a = _ST_NOISE + 12 if p == 0 else _ST_JOINTS_MORE + 2 * (p - 1)
+        st_r = _ST_NOISE + 14 if p == 0 else _ST_JOINTS_MORE + 8 + 2 * (p - 1)
+        a0, a1 = normal_pair(seed, st_a, k)
+        r0, r1 = normal_pair(seed, st_r, k)
+        j = 2 * p
+        y[X_TH + j] += se * a0
+        y[xthd + j] += ser * r0
+        if j + 1 < nj:
+            y[X_TH + j + 1] += se * a1
+            y[xthd + j + 1] += ser * r1
 
 
 @kernel
-def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, grasped) -> None:
+def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n, nj, grasped) -> None:
     nx = x.shape[0]
     row[LOG_T] = t
     for i in range(nx):
@@ -221,8 +288,9 @@ def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n,
     for i in range(n):
         row[c + LOG_F_CMD + i] = f_cmd[i]
     c += n  # the channels after it come after the rotor commands too
-    for i in range(N_JOINT_TORQUES):
+    for i in range(nj):
         row[c + LOG_TAU_J + i] = tau_j[i]
+    c += nj  # and those after tau_j after the joint torques
     src = S_QD if cpar[C_USE_QUAT_FILTER] != 0.0 else S_QD_RAW
     for i in range(N_Q_D):
         row[c + LOG_Q_D + i] = cst[src + i]
@@ -275,6 +343,7 @@ def tick_control(
     their rates on the measurement, the metrics and the log row. Returns True at the step the
     gripper closes (a plant outside numba, like MuJoCo, then attaches the load itself)."""
     n = int(par[P_N_ROT])
+    nj = n_joints(par)
     nx = x.shape[0]
     dt = sv[SV_DT]
     t = k * dt
@@ -283,7 +352,7 @@ def tick_control(
     n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
     ref = work[W_REF : W_REF + N_REF]
     wrench = work[W_WRENCH : W_WRENCH + N_WRENCH]
-    tau_j = work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
+    tau_j = work[W_TAU_J : W_TAU_J + nj]
     f_cmd = work[W_F_CMD : W_F_CMD + n]
     tmp = work[W_TMP : W_TMP + N_TMP]
     y = work[W_Y : W_Y + nx]
@@ -307,14 +376,12 @@ def tick_control(
                 mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
     # controllers at their rates, on the measurement
     if k % n_att == 0 or (mode == MODE_POSITION and k % n_pos == 0):
-        measure(x, y, sv, k)
+        measure(x, y, sv, k, nj)
     if mode == MODE_POSITION and k % n_pos == 0:
         position_reference(t, ref_t, ref_wp, ref)
         position_update(y, ref, mpar, cpar, cst)
     if k % n_att == 0:
-        a, b = arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst)
-        tau_j[0] = a
-        tau_j[1] = b
+        arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
         flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
         work[W_ALLOC_FLAGS] = flags
         metrics[M_N_ATT] += 1.0
@@ -323,8 +390,9 @@ def tick_control(
         for i in range(n):
             metrics[M_MAX_THRUST] = max(metrics[M_MAX_THRUST], f_cmd[i])
     # metrics and log on the true state
+    xf = X_TH + 2 * nj
     for i in range(n):
-        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[X_F + i])
+        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[xf + i])
     # the largest tilt is the smallest cos(tilt): the arccosine only when a new extreme comes
     c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
     if c_tilt < work[W_MIN_COS_TILT]:
@@ -342,7 +410,7 @@ def tick_control(
     log_every = int(sv[SV_LOG_EVERY])
     if log.shape[0] > 0 and k % log_every == 0:
         _write_log_row(
-            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[W_ALLOC_FLAGS], par, dist, n,
+            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[W_ALLOC_FLAGS], par, dist, n, nj,
             metrics[M_GRASPED] != 0.0,
         )
     return grasp_now
@@ -384,10 +452,10 @@ def finish(metrics: np.ndarray, n_steps: int) -> None:
         metrics[M_STATUS_STEP] = n_steps
 
 
-def f_cmd_view(work: np.ndarray, n_rot: int) -> tuple[np.ndarray, np.ndarray]:
+def f_cmd_view(work: np.ndarray, n_rot: int, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
     """The rotor commands and joint torques the controllers hold in ``work`` (for a plant
     stepped from Python)."""
-    return work[W_F_CMD : W_F_CMD + n_rot], work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
+    return work[W_F_CMD : W_F_CMD + n_rot], work[W_TAU_J : W_TAU_J + n_joints]
 
 
 @entry
@@ -420,10 +488,11 @@ def simulate(
     ``(n_steps // log_every + 1, log_width)`` or a ``(0, w)`` array for no log; ``metrics``:
     ``N_METRICS`` output; ``work``: scratch of length ``work_size(n_rot, len(x))``."""
     n = int(par[P_N_ROT])
+    nj = n_joints(par)
     n_steps = int(sv[SV_N_STEPS])
     start(x, sv, dist, metrics, work)
     f_cmd = work[W_F_CMD : W_F_CMD + n]
-    tau_j = work[W_TAU_J : W_TAU_J + N_JOINT_TORQUES]
+    tau_j = work[W_TAU_J : W_TAU_J + nj]
     for k in range(n_steps + 1):
         tick_control(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
         if k == n_steps:

@@ -12,7 +12,7 @@ import numpy as np
 
 from aeromanip._jit import kernel
 from aeromanip.model.full_plant import WS_FULL, full_derivative
-from aeromanip.model.paper_plant import paper_derivative
+from aeromanip.model.paper_plant import WS_PAPER, paper_derivative
 
 PLANT_PAPER = 0
 PLANT_FULL = 1
@@ -23,7 +23,7 @@ PLANT_DOCS = {
     "mujoco": "the same vehicle in MuJoCo (MJCF generated from the config), stepped from Python",
 }
 PLANT_NAMES = tuple(PLANT_DOCS)  # compiled plants (PLANTS) and MuJoCo
-PLANT_SCRATCH = WS_FULL  # scratch the largest plant needs
+PLANT_SCRATCH = max(WS_FULL, WS_PAPER)  # scratch the largest plant needs
 
 
 @kernel
@@ -39,7 +39,7 @@ def plant_derivative(
 ) -> None:
     """``dx = f(x, u)`` of the selected plant; ``ws`` is scratch of length ``>= PLANT_SCRATCH``."""
     if plant == PLANT_PAPER:
-        paper_derivative(x, f_cmd, tau_j, dist, par, dx)
+        paper_derivative(x, f_cmd, tau_j, dist, par, dx, ws)
     elif plant == PLANT_FULL:
         full_derivative(x, f_cmd, tau_j, dist, par, dx, ws)
     else:

@@ -10,7 +10,7 @@ from aeromanip.config.schema import Config
 from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
 from aeromanip.control.layout import CONTROLLER_STATE
-from aeromanip.model.layout import DISTURBANCE, P_N_ROT
+from aeromanip.model.layout import DISTURBANCE, P_N_ROT, n_joints
 from aeromanip.model.params import build_params, initial_state
 from aeromanip.sim import loop as S
 from aeromanip.sim.integrator import make_rk4_buffer
@@ -53,12 +53,17 @@ class Trajectory:
         s = self.columns["f_cmd"]
         return s.stop - s.start
 
+    @property
+    def n_joints(self) -> int:
+        s = self.columns["tau_j"]
+        return s.stop - s.start
+
     def view(self, name: str):
         """Named fields of a structured channel: ``view("x").q`` (attitude), ``view("ref").yaw``."""
         inner = LOG_ROW[name].layout
         if inner is None:
             raise KeyError(f"log channel '{name}' has no fields of its own")
-        sizes = {"n_rotors": self.n_rotors}
+        sizes = {"n_rotors": self.n_rotors, "n_joints": self.n_joints}
         return inner.view(self.log[:, self.columns[name]], **{k: sizes[k] for k in inner.runtime_sizes})
 
 
@@ -76,7 +81,7 @@ class ClosedLoop:
 
 
 def closed_loop(cfg: Config, controller: str | None = None) -> ClosedLoop:
-    """Plant and controller arrays for ``cfg`` (the controller's model equals the plant's)."""
+    """Plant and controller arrays for ``cfg``, any vehicle (the controller's model equals the plant's)."""
     par = build_params(cfg)
     cpar = build_cpar(cfg, controller)
     return ClosedLoop(cfg, par, par.copy(), cpar, make_controller_state(), initial_state(cfg, par))
@@ -163,10 +168,11 @@ def simulate_settings(
     left untouched (its arrays are copied)."""
     x = setup.x0.copy()
     n = int(setup.par[P_N_ROT])
+    nj = int(n_joints(setup.par))
     n_steps = int(sv[S.SV_N_STEPS])
     log_every = int(sv[S.SV_LOG_EVERY])
     rows = n_steps // log_every + 1 if with_log else 0
-    log = np.full((rows, S.log_width(x.size, n)), np.nan)
+    log = np.full((rows, S.log_width(x.size, n, nj)), np.nan)
     metrics = METRICS.zeros()
     if plant == "mujoco":
         from aeromanip.sim.mujoco_loop import simulate_mujoco

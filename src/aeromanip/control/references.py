@@ -11,6 +11,7 @@ import numpy as np
 
 from aeromanip._jit import kernel
 from aeromanip.control.arm_control import quintic_blend
+from aeromanip.control.layout import R_ACCELERATION, R_POSITION, R_VELOCITY, R_YAW
 
 
 @kernel
@@ -22,10 +23,10 @@ def position_reference(t: float, wp_t: np.ndarray, wp: np.ndarray, ref: np.ndarr
     if t <= wp_t[0] or t >= wp_t[n - 1]:
         i = 0 if t <= wp_t[0] else n - 1
         for k in range(3):
-            ref[k] = wp[i, k]
-            ref[3 + k] = 0.0
-            ref[6 + k] = 0.0
-        ref[9] = wp[i, 3]
+            ref[R_POSITION + k] = wp[i, k]
+            ref[R_VELOCITY + k] = 0.0
+            ref[R_ACCELERATION + k] = 0.0
+        ref[R_YAW] = wp[i, 3]
         return
     i = 0
     while t >= wp_t[i + 1]:
@@ -34,7 +35,7 @@ def position_reference(t: float, wp_t: np.ndarray, wp: np.ndarray, ref: np.ndarr
     s, ds, dds = quintic_blend((t - wp_t[i]) / T)
     for k in range(3):
         d = wp[i + 1, k] - wp[i, k]
-        ref[k] = wp[i, k] + d * s
-        ref[3 + k] = d * ds / T
-        ref[6 + k] = d * dds / (T * T)
-    ref[9] = wp[i, 3] + (wp[i + 1, 3] - wp[i, 3]) * s
+        ref[R_POSITION + k] = wp[i, k] + d * s
+        ref[R_VELOCITY + k] = d * ds / T
+        ref[R_ACCELERATION + k] = d * dds / (T * T)
+    ref[R_YAW] = wp[i, 3] + (wp[i + 1, 3] - wp[i, 3]) * s
