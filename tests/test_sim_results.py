@@ -15,7 +15,8 @@ from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, load_config
 from aeromanip.io import results as R
 from aeromanip.model import layout as L
-from aeromanip.model.params import build_params
+from aeromanip.model.chain import pack_chain
+from aeromanip.vehicle.build import vehicle_spec
 from sim_helpers import run_cached, temp_leftovers
 
 FILES = {"timeseries.h5", "config.toml", "scenario.json", "meta.json", "metrics.json"}
@@ -43,8 +44,8 @@ def _expected(result) -> dict[str, np.ndarray]:
         "quaternion": x[:, L.X_Q : L.X_Q + 4],
         "rate": x[:, L.X_W : L.X_W + 3],
         "theta": x[:, L.X_TH : L.X_TH + 2],
-        "theta_rate": x[:, L.X_THD : L.X_THD + 2],
-        "rotor_thrust": x[:, L.X_F : L.X_F + n],
+        "theta_rate": x[:, L.x_thd(2) : L.x_thd(2) + 2],
+        "rotor_thrust": x[:, L.x_rotor(2) : L.x_rotor(2) + n],
         "rotor_command": tr["f_cmd"],
         "joint_torque": tr["tau_j"],
         "desired_quaternion": tr["q_d"],
@@ -78,7 +79,8 @@ def test_timeseries_equal_the_log_bit_for_bit(grab_run, written: Path) -> None:
     # the derived signals are those of the logged state
     x = grab_run.trajectory["x"]
     assert np.array_equal(ts["euler"], euler_series(np.ascontiguousarray(x[:, L.X_Q : L.X_Q + 4])))
-    J = inertia_series(np.ascontiguousarray(x[:, L.X_TH : L.X_TH + 2]), build_params(grab_run.cfg, load_attached=False))
+    v = vehicle_spec(grab_run.cfg)  # inertia_series reads the packed chain and J_h (any arm)
+    J = inertia_series(np.ascontiguousarray(x[:, L.X_TH : L.X_TH + 2]), pack_chain(v.arm), np.array(v.body_inertia))
     assert np.array_equal(ts["J_tot"], J)
     assert ts["grasped"].max() == 1 and ts["grasped"][0] == 0
 
@@ -119,6 +121,7 @@ def test_meta_and_metrics_json(grab_run, written: Path) -> None:
     assert meta["scenario"] == "grab"
     assert meta["controller"] == "backstepping"
     assert "command" in meta
+    assert meta["vehicle"] == {"name": "paper", "file": None, "sha256": None}  # no --vehicle: paper.toml alone
     metrics = json.loads((written / "metrics.json").read_text())
     assert metrics == grab_run.metrics
     sc = json.loads((written / "scenario.json").read_text())

@@ -14,9 +14,10 @@ import pytest
 from aeromanip.analysis.derived import inertia_series
 from aeromanip.config.loader import ConfigError, load_config
 from aeromanip.model import layout as L
-from aeromanip.model.params import build_params
+from aeromanip.model.chain import pack_chain
 from aeromanip.runner import resolve, run_scenario
 from aeromanip.scenarios.loader import builtin_scenarios, load_scenario, plan, reach_pose
+from aeromanip.vehicle.build import vehicle_spec
 from sim_helpers import J_tot_about_oh, end_effector_body, rot_z, run_cached
 
 GRAB = load_scenario("grab")
@@ -323,7 +324,8 @@ def test_grab_seed0_numbers() -> None:
 def _sweep_J(overrides: tuple[str, ...] = ()):
     r = run_cached("arm-sweep", "backstepping", overrides)
     th = np.ascontiguousarray(r.trajectory["x"][:, L.X_TH : L.X_TH + 2])
-    J = inertia_series(th, build_params(r.cfg, load_attached=False))
+    v = vehicle_spec(r.cfg)  # inertia_series reads the packed chain and J_h (any arm)
+    J = inertia_series(th, pack_chain(v.arm), np.array(v.body_inertia))
     return r, th, J
 
 

@@ -26,6 +26,7 @@ from aeromanip.config.loader import ConfigError
 from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, write_run_files
 from aeromanip.runner import resolve, run_scenario
 from aeromanip.sim.plants import PLANT_NAMES
+from aeromanip.vehicle.catalog import choose_vehicle
 from aeromanip.viz.animate import animate
 from aeromanip.viz.figures import scenario_figures
 
@@ -99,12 +100,14 @@ def reproduce(
     with_animation: bool = True,
     progress: Callable[[str], None] = lambda s: sys.stderr.write(s + "\n"),
     plant: str = "paper",
+    vehicle: str | None = None,
 ) -> dict:
-    """Run the paper's simulations on ``plant`` and write everything into ``out``; returns the
-    metrics."""
+    """Run the paper's simulations on ``plant`` with ``vehicle`` (None: the paper's) and write
+    everything into ``out``; returns the metrics."""
     t_start = time.perf_counter()
+    choice = choose_vehicle(vehicle)
     for sc in SCENARIOS:  # every input error before any work or output
-        resolve(sc, config, overrides)
+        resolve(sc, config, overrides, vehicle)
     if plant not in PLANT_NAMES:
         raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     metrics: dict[str, dict[str, dict]] = {}
@@ -116,7 +119,7 @@ def reproduce(
                 i += 1
                 t0 = time.perf_counter()
                 progress(f"[{i}/{total}] {sc} with {c} ...")
-                r = run_scenario(sc, c, config, overrides, seed, plant=plant)
+                r = run_scenario(sc, c, config, overrides, seed, plant=plant, vehicle=vehicle)
                 run_dir = tmp / "runs" / f"{sc}-{c}"
                 run_dir.mkdir(parents=True)
                 write_run_files(r, run_dir)
@@ -130,7 +133,7 @@ def reproduce(
         table = summary_table(metrics)
         (tmp / "summary.md").write_text("# aeromanip reproduce\n\n" + table, encoding="utf-8")
         meta = {"version": __version__, "seed": seed, "plant": plant, "command": " ".join(sys.argv), "config": config,
-                "overrides": list(overrides)}
+                "overrides": list(overrides), "vehicle": choice.as_json()}
         (tmp / MARKER).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     progress(f"wrote {out} in {time.perf_counter() - t_start:.1f} s")
     return metrics

@@ -1,11 +1,12 @@
-"""Signals derived from a logged state (for figures and files): Euler angles, J_tot(theta)."""
+"""Signals derived from a logged state (for figures and files): Euler angles, J_tot(theta) and
+the arm's drawn points (pivot, joint origins, end effector) for any arm."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from aeromanip.model.arm import arm_positions, arm_trig, inertia_total
+from aeromanip.model import chain as C
 from aeromanip.quat import quat_to_euler
 
 
@@ -21,14 +22,33 @@ def euler_series(q: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def inertia_series(theta: np.ndarray, par: np.ndarray) -> np.ndarray:
-    """J_tot (kg m^2, body axes, about O_h) at each joint-angle row, shape (N, 3, 3)."""
+def inertia_series(theta: np.ndarray, chain: np.ndarray, body_inertia: np.ndarray) -> np.ndarray:
+    """J_tot = J_h + the arm's part (Eq. 11-12 corrected, any arm, without the load), kg m^2,
+    body axes, about O_h, at each joint-angle row ``theta`` (rad, shape (N, n_joints)); ``chain``
+    from :func:`aeromanip.model.chain.pack_chain`. Shape (N, 3, 3)."""
+    theta = np.ascontiguousarray(theta, dtype=float).reshape(len(theta), -1)
     out = np.empty((theta.shape[0], 3, 3))
+    kin = np.zeros(C.KIN_SIZE)
+    J_h = np.asarray(body_inertia, dtype=float)
     for i in range(theta.shape[0]):
-        trig = arm_trig(theta[i])
-        J = inertia_total(trig, par, arm_positions(trig, par))
-        for r in range(3):
-            for c in range(3):
-                out[i, r, c] = J[r][c]
+        C.chain_fk(chain, theta[i], 0.0, kin)
+        out[i] = J_h + np.array(C.chain_inertia(kin))
+    return out
+
+
+def arm_points(theta: np.ndarray, chain: np.ndarray) -> np.ndarray:
+    """The arm as a polyline, body axes relative to O_h (m): the pivot, each joint origin, then
+    the end effector, at each joint-angle row (rad); shape (N, n_joints + 2, 3) (no arm: (N, 0, 3))."""
+    theta = np.ascontiguousarray(theta, dtype=float).reshape(len(theta), -1)
+    n = int(chain[C.C_N])
+    if n == 0:
+        return np.zeros((theta.shape[0], 0, 3))
+    out = np.empty((theta.shape[0], n + 2, 3))
+    kin = np.zeros(C.KIN_SIZE)
+    out[:, 0] = chain[C.C_PIVOT : C.C_PIVOT + 3]
+    for i in range(theta.shape[0]):
+        C.chain_fk(chain, theta[i], 0.0, kin)
+        v = C.kin_views(kin)
+        out[i, 1 : n + 1] = v["o"]
+        out[i, n + 1] = v["p_ee"]
     return out

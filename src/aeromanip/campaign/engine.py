@@ -24,15 +24,10 @@ from aeromanip.analysis.metrics import metrics_dict
 from aeromanip.campaign.sampling import all_draws, apply_to_document, run_seeds
 from aeromanip.campaign.spec import CampaignSpec, Chunk, Vary, scenario_from_document
 from aeromanip.config.loader import ConfigError, config_from_document
-from aeromanip.control.controller import make_controller_state
-from aeromanip.control.gains import build_cpar
 from aeromanip.model.layout import P_N_ROT
-from aeromanip.model.paper_plant import N_DIST
-from aeromanip.model.params import build_params, initial_state
-from aeromanip.scenarios.loader import plan
 from aeromanip.sim import loop as S
+from aeromanip.sim.assemble import assemble_run
 from aeromanip.sim.batch import run_inputs, stack
-from aeromanip.sim.run import settings_vector
 
 STATUS_OK = "ok"
 STATUS_DIVERGED = "diverged"
@@ -119,7 +114,7 @@ class _Builder:
                 cfg = config_from_document(doc)
             except ConfigError as exc:
                 raise ConfigError(f"{who}: {exc}") from None
-            return key, cfg, build_params(cfg)
+            return key, cfg
 
         return self._memo(key, make)
 
@@ -135,29 +130,18 @@ class _Builder:
         return key, self._memo(key, make)
 
     def setup(self, row: dict[str, Any], seed: int) -> dict[str, np.ndarray]:
-        """The batch row of one run, or ConfigError if its draws are invalid."""
-        pkey, pcfg, par = self._config(self.plant_v, row, "plant")
-        ckey, ccfg, mpar = self._config(self.ctrl_v, row, "controller")
-        wkey, world = self._scenario(self.world_v, row, "world")
-        bkey, belief = self._scenario(self.belief_v, row, "belief")
-        pl = self._memo(("plan", bkey, ckey), lambda: plan(belief, ccfg))
-        cpar = self._memo(("cpar", ckey), lambda: build_cpar(ccfg, self.controller))
-        x0 = self._memo(("x0", pkey), lambda: initial_state(pcfg, par))
+        """The batch row of one run, or ConfigError if its draws are invalid. Built by
+        :func:`aeromanip.sim.assemble.assemble_run` as every run is; its memo (this builder's
+        cache) keeps the parts that runs with equal draws share."""
+        _, pcfg = self._config(self.plant_v, row, "plant")
+        _, ccfg = self._config(self.ctrl_v, row, "controller")
+        _, world = self._scenario(self.world_v, row, "world")
+        _, belief = self._scenario(self.belief_v, row, "belief")
         rate = self.spec.trajectory_rate
         log_every = max(1, round(1.0 / (rate * pcfg.simulation.dt))) if rate > 0 else None
-        obj = np.array(world.object.position, dtype=float) if world.object.enabled else None
-        sv = self._memo(
-            ("sv", pkey, ckey, wkey, bkey),
-            lambda: settings_vector(
-                pcfg, world.duration, log_every=log_every, with_noise=True, with_wind=True,
-                obj=obj, grasp_tolerance=world.object.grasp_tolerance, reach_end=pl.reach_end,
-                grasp_window=world.object.grasp_window, belief=ccfg,
-            ),
-        ).copy()
-        sv[S.SV_SEED] = seed
-        return {"x": x0, "par": par, "mpar": mpar, "cpar": cpar, "cst": make_controller_state(), "sv": sv,
-                "ref_t": pl.ref_t, "ref_wp": pl.ref_wp, "arm_t": pl.arm_t, "arm_wp": pl.arm_wp,
-                "dist": np.zeros(N_DIST), "dt": pcfg.simulation.dt}
+        ri = assemble_run(pcfg, world, self.controller, controller_cfg=None if ccfg is pcfg else ccfg,
+                          belief=belief, seed=seed, log_every=log_every, memo=self.cache)
+        return dict(ri.batch_row(), dt=pcfg.simulation.dt)
 
 
 def _scenario_doc(spec: CampaignSpec) -> dict:

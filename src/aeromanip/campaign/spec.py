@@ -5,7 +5,8 @@ uncertain fields and its own noise seed. The file (see ``examples/campaigns/grab
 
     name = "grab-robustness"
     scenario = "grab"                 # a shipped scenario or a .toml file (relative to this file)
-    config = "vehicle.toml"           # optional vehicle file merged over paper.toml
+    vehicle = "octo-6dof"             # optional: a shipped vehicle or a vehicle file (relative to this file)
+    config = "vehicle.toml"           # optional config file merged over the vehicle (or paper.toml)
     set = ["wind.gust_sigma=0.5"]     # optional overrides for every run
     plant = "paper"                   # paper or full
     controllers = ["backstepping", "pd"]
@@ -57,7 +58,7 @@ from aeromanip.config.loader import (
     build,
     config_from_document,
     default_document,
-    merge,
+    merge_layer,
     read_toml,
     to_document,
 )
@@ -65,6 +66,7 @@ from aeromanip.config.schema import Config, _f, _opt
 from aeromanip.control.layout import CONTROLLER_KINDS
 from aeromanip.scenarios.loader import load_scenario, plan, validate_scenario
 from aeromanip.scenarios.schema import Scenario
+from aeromanip.vehicle.catalog import choose_vehicle, shipped_vehicles
 
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 MODES = ("absolute", "relative", "offset")
@@ -115,7 +117,8 @@ class CampaignFile:
     runs: int = _f("-", "runs per controller", "positive")
     seed: int = _f("-", "master seed of the draws and the noise", "nonnegative")
     description: str | None = _opt("-", "one line on what the campaign asks")
-    config: str | None = _opt("-", "vehicle config file merged over paper.toml")
+    vehicle: str | None = _opt("-", "shipped vehicle name or vehicle .toml file (default: the paper's)")
+    config: str | None = _opt("-", "config file merged over the vehicle file (or paper.toml)")
     set: tuple[str, ...] | None = _opt("-", "overrides section.key=value for every run")
     plant: str | None = _opt("-", "plant (default paper)", choices=CAMPAIGN_PLANTS)
     chunk_size: int | None = _opt("-", "runs per chunk (default 100)", "positive")
@@ -176,6 +179,7 @@ class CampaignSpec:
     trajectory_rate: float
     varies: tuple[Vary, ...]
     source: str  # the spec file's text, for the record
+    vehicle: dict | None = None  # the vehicle chosen: name, file, sha256 (None: the paper's)
 
     @property
     def n_chunks_per_controller(self) -> int:
@@ -426,15 +430,21 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
             raise ConfigError(f"campaign.controllers: '{c}' is unknown (known: {', '.join(CONTROLLER_KINDS)})")
     if len(set(cf.controllers)) != len(cf.controllers):
         raise ConfigError(f"campaign.controllers = {list(cf.controllers)}: a controller is listed twice")
+    vehicle = None
+    if cf.vehicle:
+        vehicle = cf.vehicle if cf.vehicle in shipped_vehicles() else str(root / cf.vehicle)
+    choice = choose_vehicle(vehicle)
     scen = cf.scenario
     scen_path = root / scen
-    sc = load_scenario(str(scen_path) if scen.endswith(".toml") or scen_path.exists() else scen)
+    sc = load_scenario(str(scen_path) if scen.endswith(".toml") or scen_path.exists() else scen, choice.name)
     doc = default_document()
+    if choice.file is not None:
+        doc = merge_layer(doc, read_toml(choice.file), Path(choice.file).parent)
     if cf.config:
-        doc = merge(doc, read_toml(root / cf.config))
+        doc = merge_layer(doc, read_toml(root / cf.config), (root / cf.config).parent)
     doc = apply_overrides(doc, list(sc.config) + list(cf.set or ()))
     cfg = config_from_document(doc)
-    plan(sc, cfg)  # the nominal run must be plannable (reach pose reachable)
+    plan(sc, cfg, choice.name)  # the nominal run must be plannable (reach pose reachable)
     resolved = to_document(cfg)  # nominal values, defaults filled in
     scenario_doc = _scenario_document(sc)
     varies = tuple(_resolve_vary(i, v, resolved, scenario_doc) for i, v in enumerate(varies_raw))
@@ -471,6 +481,7 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
         trajectory_rate=out.trajectory_rate or 0.0,
         varies=varies,
         source=text,
+        vehicle=None if choice.file is None else choice.as_json(),
     )
 
 
@@ -491,9 +502,10 @@ def _check_trajectories(rate: float, cfg: Config, duration: float, chunk_size: i
     if abs(steps - round(steps)) > 1e-6 * steps:
         raise ConfigError(f"campaign.output.trajectory_rate = {rate:g}: must divide the physics rate "
                           f"{1.0 / dt:g} Hz into a whole number of steps")
-    n = len(cfg.rotors.angles_deg)
+    n = len(cfg.rotors.positions) if cfg.rotors.positions is not None else len(cfg.rotors.angles_deg)
+    nj = len(cfg.initial.theta_deg)  # one angle per joint (checked when the config was built)
     rows = int(round(duration / dt)) // round(steps) + 1
-    size = chunk_size * rows * log_width(state_size(n), n) * 8
+    size = chunk_size * rows * log_width(state_size(n, nj), n, nj) * 8
     if size > MAX_TRAJECTORY_BYTES:
         raise ConfigError(f"campaign.output.trajectory_rate = {rate:g}: a chunk of {chunk_size} runs would hold "
                           f"{size / 2**30:.1f} GiB of trajectories (limit 1 GiB); lower the rate or chunk_size")
@@ -551,4 +563,5 @@ def spec_from_stored(d: dict) -> CampaignSpec:
         trajectory_rate=float(d["trajectory_rate"]),
         varies=tuple(varies),
         source=d["source"],
+        vehicle=d.get("vehicle"),
     )

@@ -9,13 +9,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from aeromanip.config.loader import load_config
+from aeromanip.cli import add_vehicle_argument
+from aeromanip.config.loader import ConfigError
 from aeromanip.model.properties import MassProperties, mass_properties
+from aeromanip.vehicle.catalog import choose_vehicle, load_vehicle_config
 
 EXAMPLE = """examples:
   aeromanip inspect --theta 0 0                 arm stretched out along +y_b
   aeromanip inspect --theta -90 0 --grasped     hanging down, carrying the load
   aeromanip inspect --theta 0 0 --json --set arm.link1.mass=0.5
+  aeromanip inspect --vehicle octo-6dof --theta 0 80 -140 0 60 0 --grasped
+  aeromanip inspect --vehicle quad              no arm: no angles
 """
 
 
@@ -40,14 +44,15 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
     )
     p.add_argument(
         "--theta",
-        nargs=2,
+        nargs="+",
         type=_finite_float,
-        metavar=("T1", "T2"),
+        metavar="T",
         default=None,
-        help="joint angles in degrees (default: the config's initial pose)",
+        help="joint angles in degrees, one per joint of the vehicle (default: the config's initial pose)",
     )
     p.add_argument("--grasped", action="store_true", help="include the load at the end effector")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    add_vehicle_argument(p)
     add_config(p)
     p.set_defaults(run=run)
 
@@ -57,9 +62,9 @@ def _vec(v: np.ndarray, fmt: str = "{:+.5f}") -> str:
 
 
 def format_table(mp: MassProperties, thrust_min: float, thrust_max: float) -> str:
-    t1, t2 = np.degrees(mp.theta)
+    pose = ", ".join(f"{t:g}" for t in np.degrees(mp.theta))
     lines = [
-        f"arm pose           theta = ({t1:g}, {t2:g}) deg, load {'attached' if mp.load_attached else 'not attached'}",
+        f"arm pose           theta = ({pose}) deg, load {'attached' if mp.load_attached else 'not attached'}",
         f"m_tot              {mp.m_tot:.4f} kg",
         f"zeta (Eq. 9)       {_vec(mp.zeta)} m   arm CoM w.r.t. O_h, body axes",
         f"vehicle CoM        {_vec(mp.com_total)} m",
@@ -77,8 +82,15 @@ def format_table(mp: MassProperties, thrust_min: float, thrust_max: float) -> st
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config, args.overrides)
+    choice = choose_vehicle(args.vehicle)
+    cfg = load_vehicle_config(args.vehicle, args.config, args.overrides)
     theta_deg = args.theta if args.theta is not None else cfg.initial.theta_deg
+    n = len(cfg.initial.theta_deg)
+    if len(theta_deg) != n:
+        raise ConfigError(
+            f"--theta: {len(theta_deg)} angle{'s' if len(theta_deg) != 1 else ''} given, vehicle '{choice.name}' "
+            f"has {n} joint{'s' if n != 1 else ''} (one angle in degrees per joint)"
+        )
     mp = mass_properties(cfg, np.radians(theta_deg), True if args.grasped else None)
     if args.json:
         print(json.dumps(mp.as_json()))

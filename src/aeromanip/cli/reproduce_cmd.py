@@ -9,6 +9,7 @@ import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
+from aeromanip.cli import add_vehicle_argument
 from aeromanip.config.loader import ConfigError
 from aeromanip.io.results import MARKER, load_timeseries
 from aeromanip.reproduce import draw_collection, reproduce, summary_table
@@ -22,13 +23,15 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         "runs, Figs. 4-7, an animation, metrics.json and a summary table into one folder.",
         epilog="examples:\n  aeromanip reproduce\n  aeromanip reproduce --out results-seed3 --seed 3\n"
         "  aeromanip reproduce --set arm.pivot=[0,0,-0.08] --out results-pivot\n"
-        "  aeromanip reproduce --plant full --out results-full",
+        "  aeromanip reproduce --plant full --out results-full\n"
+        "  aeromanip reproduce --vehicle hexa-tilted --out results-tilted",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
     p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts")
     p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
     p.add_argument("--no-animation", action="store_true", help="skip the animation")
+    add_vehicle_argument(p)
     add_config(p)
     p.set_defaults(run=run_reproduce)
 
@@ -61,7 +64,9 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    metrics = reproduce(args.out, args.config, args.overrides, args.seed, not args.no_animation, plant=args.plant)
+    metrics = reproduce(
+        args.out, args.config, args.overrides, args.seed, not args.no_animation, plant=args.plant, vehicle=args.vehicle
+    )
     print(summary_table(metrics), end="")
     return 0
 

@@ -6,7 +6,8 @@ A run folder holds::
                     attributes (readable from h5py, MATLAB's h5read, or any HDF5 tool)
     config.toml     the resolved configuration the run used (load it back with --config)
     scenario.json   the scenario, as run
-    meta.json       scenario, controller, plant, seed, package version, command line
+    meta.json       scenario, controller, plant, vehicle (name, file, SHA-256), seed, package
+                    version, command line
     metrics.json    the run's metrics
 
 Every folder is written under a temporary name beside its destination and renamed into place in
@@ -29,8 +30,9 @@ import numpy as np
 
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, to_document, to_toml
-from aeromanip.model.params import build_params
+from aeromanip.model.chain import pack_chain
 from aeromanip.sim.layout import LOG_ROW
+from aeromanip.vehicle.build import vehicle_spec
 
 MARKER = "meta.json"
 
@@ -57,8 +59,8 @@ def _datasets(result) -> list[tuple[str, np.ndarray, str, str]]:
     Euler angles and J_tot derived from them."""
     tr = result.trajectory
     state = tr.view("x")
-    par = build_params(result.cfg, load_attached=False)
-    J = inertia_series(np.ascontiguousarray(state.theta), par)
+    v = vehicle_spec(result.cfg)
+    J = inertia_series(np.ascontiguousarray(state.theta), pack_chain(v.arm), np.array(v.body_inertia))
     return [
         *logged_datasets(tr),
         ("euler", euler_series(np.ascontiguousarray(state.q)), "rad", "roll, pitch, yaw (Z-Y-X)"),
@@ -122,7 +124,7 @@ def write_run_files(result, folder: Path) -> None:
     meta = dict(result.meta(), command=" ".join(sys.argv))
     with h5py.File(folder / "timeseries.h5", "w") as f:
         for k, v in meta.items():
-            f.attrs[k] = v
+            f.attrs[k] = json.dumps(v) if isinstance(v, dict) else v  # HDF5 attributes hold no mappings
         f.attrs["config_toml"] = to_toml(result.cfg)
         if result.plan.object_position is not None:
             f.attrs["object_position_m"] = result.plan.object_position

@@ -1,18 +1,35 @@
-"""Scenarios as data: the shipped TOML files, user files, validation and the resolved plan."""
+"""Scenarios as data: the shipped TOML files, user files, per-vehicle tables, validation, the plan.
+
+A scenario file may hold ``[vehicles.NAME]`` tables (``NAME``: a shipped vehicle, or a vehicle
+file's stem) merged over the rest of the file when the scenario runs on that vehicle, so one
+``grab`` gives each vehicle a stowed pose and an object its arm can reach. The joint waypoints
+``arm.theta_deg`` have one angle per joint of the vehicle; without them the arm holds the
+vehicle's ``initial.theta_deg``. :func:`plan` resolves a scenario against a vehicle: waypoint
+arrays for the compiled loop and, with a reach, the reach pose by numerical inverse kinematics
+(:func:`aeromanip.model.ik.reach_pose`) for any arm.
+"""
 
 from __future__ import annotations
 
 import math
+import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from aeromanip.config.loader import ConfigError, build, read_toml
+from aeromanip.config.loader import ConfigError, build, merge, read_toml
 from aeromanip.config.schema import Config
+from aeromanip.control.references import position_reference
+from aeromanip.model import ik
+from aeromanip.model.chain import pack_chain
 from aeromanip.scenarios.schema import Scenario
-from aeromanip.sim.references import position_reference
+from aeromanip.vehicle.build import vehicle_spec
+
+VEHICLES_KEY = "vehicles"  # the per-vehicle tables of a scenario file
 
 
 def builtin_scenarios() -> dict[str, str]:
@@ -20,36 +37,68 @@ def builtin_scenarios() -> dict[str, str]:
     out = {}
     for f in sorted(resources.files("aeromanip.data.scenarios").iterdir(), key=lambda p: p.name):
         if f.name.endswith(".toml"):
-            sc = _parse(f.read_text(encoding="utf-8"), f.name)
+            sc = _from_document(_parse_text(f.read_text(encoding="utf-8"), f.name), None)
             out[sc.name] = sc.description
     return out
 
 
-def _parse(text: str, origin: str) -> Scenario:
-    import tomllib
-
+def _parse_text(text: str, origin: str) -> dict[str, Any]:
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file '{origin}': invalid TOML: {exc}") from None
-    sc = build(Scenario, doc, "scenario")
-    validate_scenario(sc)
-    return sc
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """A shipped scenario by name (``grab``, ``arm-sweep``, ``hover``) or a user TOML file."""
+def scenario_document(name_or_path: str | Path) -> dict[str, Any]:
+    """The raw TOML document of a shipped scenario (by name) or a scenario file, per-vehicle
+    tables included."""
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        doc = read_toml(p)
-        sc = build(Scenario, doc, "scenario")
-        validate_scenario(sc)
-        return sc
+        return read_toml(p)
     res = resources.files("aeromanip.data.scenarios").joinpath(f"{name_or_path}.toml")
     if not res.is_file():
         known = ", ".join(builtin_scenarios())
         raise ConfigError(f"scenario '{name_or_path}': unknown (known: {known}; or give a .toml file)")
-    return _parse(res.read_text(encoding="utf-8"), f"{name_or_path}.toml")
+    return _parse_text(res.read_text(encoding="utf-8"), f"{name_or_path}.toml")
+
+
+def for_vehicle(doc: Mapping[str, Any], vehicle: str | None) -> dict[str, Any]:
+    """The scenario document for ``vehicle``: its ``[vehicles.NAME]`` table (if any) merged over
+    the rest (tables merge, values and lists replace); the per-vehicle tables themselves dropped."""
+    tables = doc.get(VEHICLES_KEY, {})
+    if not isinstance(tables, Mapping) or not all(isinstance(t, Mapping) for t in tables.values()):
+        raise ConfigError(f"scenario.{VEHICLES_KEY}: expected tables [vehicles.NAME] (one per vehicle)")
+    base = {k: v for k, v in doc.items() if k != VEHICLES_KEY}
+    if vehicle is not None and vehicle in tables:
+        base = merge(base, tables[vehicle])
+    return base
+
+
+def _from_document(doc: Mapping[str, Any], vehicle: str | None) -> Scenario:
+    tables = doc.get(VEHICLES_KEY, {})
+    if isinstance(tables, Mapping):
+        for name in tables:  # every variant must be a valid scenario, whichever vehicle runs now
+            if name != vehicle:
+                _build(for_vehicle(doc, name), f"scenario.{VEHICLES_KEY}.{name}")
+    return _build(for_vehicle(doc, vehicle), "scenario")
+
+
+def _build(doc: Mapping[str, Any], prefix: str) -> Scenario:
+    sc = build(Scenario, doc, "scenario")
+    try:
+        validate_scenario(sc)
+    except ConfigError as exc:
+        if prefix == "scenario":
+            raise
+        raise ConfigError(f"{prefix}: {exc}") from None
+    return sc
+
+
+def load_scenario(name_or_path: str | Path, vehicle: str | None = None) -> Scenario:
+    """A shipped scenario by name (``grab``, ``arm-sweep``, ``hover``) or a user TOML file, as it
+    runs on ``vehicle`` (a shipped vehicle name or a vehicle file's stem; None: the scenario
+    without per-vehicle tables, the paper vehicle's)."""
+    return _from_document(scenario_document(name_or_path), vehicle)
 
 
 def _increasing(path: str, times: tuple[float, ...]) -> None:
@@ -69,15 +118,24 @@ def validate_scenario(sc: Scenario) -> None:
                 f"scenario.reference.{name}: {len(seq)} entries for {len(r.times)} times in scenario.reference.times"
             )
     a = sc.arm
-    _increasing("scenario.arm.times", a.times)
-    if len(a.theta_deg) != len(a.times):
-        raise ConfigError(f"scenario.arm.theta_deg: {len(a.theta_deg)} entries for {len(a.times)} times")
+    if (a.times is None) != (a.theta_deg is None):
+        given, missing = ("times", "theta_deg") if a.theta_deg is None else ("theta_deg", "times")
+        raise ConfigError(f"scenario.arm.{missing}: missing (needed with scenario.arm.{given})")
+    if a.times is not None:
+        _increasing("scenario.arm.times", a.times)
+        if len(a.theta_deg) != len(a.times):
+            raise ConfigError(f"scenario.arm.theta_deg: {len(a.theta_deg)} entries for {len(a.times)} times")
+        widths = {len(row) for row in a.theta_deg}
+        if len(widths) > 1:
+            raise ConfigError(
+                f"scenario.arm.theta_deg: rows of {sorted(widths)} angles; every row needs one angle per joint"
+            )
     if a.reach_start is not None:
         if a.reach_duration is None:
             raise ConfigError("scenario.arm.reach_duration: missing (needed with scenario.arm.reach_start)")
         if not sc.object.enabled:
             raise ConfigError("scenario.arm.reach_start: a reach needs an object (scenario.object.enabled = true)")
-        if a.reach_start < a.times[-1]:
+        if a.times is not None and a.reach_start < a.times[-1]:
             raise ConfigError(
                 f"scenario.arm.reach_start = {a.reach_start}: must come after the last arm waypoint ({a.times[-1]} s)"
             )
@@ -94,57 +152,79 @@ class Plan:
     ref_t: np.ndarray  # (K,)
     ref_wp: np.ndarray  # (K, 4): x, y, z, yaw
     arm_t: np.ndarray  # (M,)
-    arm_wp: np.ndarray  # (M, 2)
+    arm_wp: np.ndarray  # (M, n_joints)
     object_position: np.ndarray | None  # (3,) world, or None
     reach_end: float  # s (inf without a reach)
-    reach_theta: np.ndarray | None  # (2,) rad, the reach pose from inverse kinematics
+    reach_theta: np.ndarray | None  # (n_joints,) rad, the reach pose from inverse kinematics
 
 
-def reach_pose(cfg: Config, target_body: np.ndarray, elbow: str) -> np.ndarray:
-    """Inverse kinematics of the planar 2R arm (Eq. 10 corrected): joint angles (rad) that put
-    the end effector at ``target_body`` (body axes, relative to O_h); ``elbow`` picks the sign
-    of theta2. Raises ConfigError if the target is out of the arm's plane or reach."""
-    rel = np.asarray(target_body, dtype=float) - np.asarray(cfg.arm.pivot)
-    l1, l2 = cfg.arm.link1.length, cfg.arm.link2.length
-    if abs(rel[0]) > 1e-3:
-        raise ConfigError(
-            f"scenario.object.position: {rel[0]:+.4f} m off the arm's plane (x_b); the 2-DoF arm moves in y_b-z_b"
-        )
-    r2 = rel[1] ** 2 + rel[2] ** 2
-    c2 = (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    if not -1.0 <= c2 <= 1.0:
-        raise ConfigError(
-            f"scenario.object.position: {math.sqrt(r2):.3f} m from the pivot, outside the arm's reach "
-            f"[{abs(l1 - l2):.3f}, {l1 + l2:.3f}] m"
-        )
-    t2 = math.acos(c2) * (1.0 if elbow == "positive" else -1.0)
-    t1 = math.atan2(rel[2], rel[1]) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
-    return np.array([t1, t2])
+def _vehicle_words(vehicle: str | None) -> str:
+    return f"vehicle '{vehicle}'" if vehicle else "the vehicle"
 
 
-def plan(sc: Scenario, cfg: Config) -> Plan:
+def check_for_vehicle(sc: Scenario, cfg: Config, vehicle: str | None = None) -> None:
+    """Checks of a scenario against the vehicle it runs on (one angle per joint in every joint
+    waypoint); raises ConfigError naming the field, the expected count and the vehicle."""
+    n = len(cfg.initial.theta_deg)
+    for i, row in enumerate(sc.arm.theta_deg or ()):
+        if len(row) != n:
+            raise ConfigError(
+                f"scenario.arm.theta_deg[{i}] = {list(row)}: expected {n} angle{'s' if n != 1 else ''} "
+                f"(one per joint of {_vehicle_words(vehicle)}), got {len(row)}"
+            )
+
+
+def reach_pose(
+    cfg: Config, target_body: np.ndarray, elbow: str | None, seed: np.ndarray | None = None
+) -> np.ndarray:
+    """Joint angles (rad) that put the end effector at ``target_body`` (body axes, relative to
+    O_h, m): :func:`aeromanip.model.ik.reach_pose` on the vehicle's arm, seeded at ``seed`` (rad;
+    default ``initial.theta_deg``). ``elbow`` picks the sign of the second joint. For the paper's
+    planar 2R arm this is Eq. 10 (corrected) inverted. Raises ConfigError if the target is off a
+    planar arm's plane, out of its reach or beyond its joint limits."""
+    chain = pack_chain(vehicle_spec(cfg).arm)
+    seed = np.radians(cfg.initial.theta_deg) if seed is None else np.asarray(seed, dtype=float)
+    return ik.reach_pose(chain, np.asarray(target_body, dtype=float), seed, elbow, what="scenario.object.position")
+
+
+def _reference_at(t: float, ref_t: np.ndarray, ref_wp: np.ndarray) -> np.ndarray:
+    ref = np.zeros(10)
+    position_reference(t, ref_t, ref_wp, ref)
+    return ref
+
+
+def plan(sc: Scenario, cfg: Config, vehicle: str | None = None) -> Plan:
     """Resolve a scenario for a vehicle: waypoint arrays and, with a reach, the reach pose that
-    puts the end effector on the object from a level hover at the reference (yaw included)."""
+    puts the end effector on the object from a level hover at the reference (yaw included).
+    Without joint waypoints the arm holds ``initial.theta_deg``; ``vehicle`` names the vehicle
+    in errors."""
+    check_for_vehicle(sc, cfg, vehicle)
     r = sc.reference
     ref_t = np.array(r.times, dtype=float)
     ref_wp = np.column_stack([np.array(r.position, dtype=float), np.radians(r.yaw_deg)])
-    arm_t = list(sc.arm.times)
-    arm_wp = [list(np.radians(t)) for t in sc.arm.theta_deg]
+    n = len(cfg.initial.theta_deg)
+    if sc.arm.times is None:
+        arm_t = [0.0]
+        arm_wp = [list(np.radians(cfg.initial.theta_deg))]
+    else:
+        arm_t = list(sc.arm.times)
+        arm_wp = [list(np.radians(t)) for t in sc.arm.theta_deg]
     obj = np.array(sc.object.position, dtype=float) if sc.object.enabled else None
     reach_end = math.inf
     theta_reach = None
     if sc.arm.reach_start is not None and obj is not None:
         reach_end = sc.arm.reach_start + sc.arm.reach_duration
-        ref = np.zeros(10)
-        position_reference(reach_end, ref_t, ref_wp, ref)  # where the reference is when the reach ends
+        ref = _reference_at(reach_end, ref_t, ref_wp)  # where the reference is when the reach ends
         p_hover, yaw = ref[:3], ref[9]
         d = obj - p_hover
         c, s = math.cos(yaw), math.sin(yaw)
         target_body = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
-        theta_reach = reach_pose(cfg, target_body, sc.arm.elbow or "positive")
+        # seeded at the pose the reach starts from, so a redundant arm takes the nearest solution
+        theta_reach = reach_pose(cfg, target_body, sc.arm.elbow or "positive", seed=np.array(arm_wp[-1]))
         if sc.arm.reach_start > arm_t[-1]:
             arm_t.append(sc.arm.reach_start)
             arm_wp.append(arm_wp[-1])
         arm_t.append(reach_end)
         arm_wp.append(list(theta_reach))
-    return Plan(ref_t, ref_wp, np.array(arm_t), np.array(arm_wp, dtype=float), obj, reach_end, theta_reach)
+    wp = np.array(arm_wp, dtype=float).reshape(len(arm_t), n)
+    return Plan(ref_t, ref_wp, np.array(arm_t), wp, obj, reach_end, theta_reach)

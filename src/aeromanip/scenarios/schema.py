@@ -1,7 +1,10 @@
 """Scenario schema: references, arm motion, the object and timing, as frozen dataclasses.
 
 Validated by the same schema-driven loader as the vehicle configuration, so a scenario file gets
-the same one-line errors (field, value, reason).
+the same one-line errors (field, value, reason). A scenario file may also carry per-vehicle
+tables ``[vehicles.NAME]`` (for instance ``[vehicles.octo-6dof.arm]``) that are merged over it
+when it runs on that vehicle; the loader (:mod:`aeromanip.scenarios.loader`) applies them before
+the schema sees the document, so a :class:`Scenario` is always the scenario for one vehicle.
 """
 
 from __future__ import annotations
@@ -20,8 +23,12 @@ class Reference:
 
 @dataclass(frozen=True)
 class ArmMotion:
-    times: tuple[float, ...] = _f("s", "joint waypoint times, increasing")
-    theta_deg: tuple[tuple[float, float], ...] = _f("deg", "joint waypoints [theta1, theta2]")
+    times: tuple[float, ...] | None = _opt(
+        "s", "joint waypoint times, increasing (omit with theta_deg: the arm holds initial.theta_deg)"
+    )
+    theta_deg: tuple[tuple[float, ...], ...] | None = _opt(
+        "deg", "joint waypoints, one row per time with one angle per joint of the vehicle"
+    )
     reach_start: float | None = _opt("s", "start of the reach to the object (omit: no reach)", "nonnegative")
     reach_duration: float | None = _opt("s", "duration of the reach motion", "positive")
     elbow: str | None = _opt("-", "sign of theta2 in the reach pose", choices=("positive", "negative"))

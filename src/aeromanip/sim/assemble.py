@@ -6,25 +6,67 @@ vehicles and different scenarios (model mismatch, a perception error): the contr
 model (``mpar``), gains, plan (references, reach pose) and expected load from ``controller_cfg``
 and ``belief``; the plant, the sensors, the wind and the grasp check use ``plant_cfg`` and
 ``world``.
+
+:func:`resolve_run` is the one place that reads a run's inputs: the scenario as it runs on the
+chosen vehicle (its ``[vehicles.NAME]`` table merged) and the configuration stack paper.toml,
+vehicle file, ``--config``, the scenario's ``config`` overrides, then ``--set``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, MutableMapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from aeromanip.config.loader import apply_overrides, config_from_document, to_document
 from aeromanip.config.schema import Config
 from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
 from aeromanip.model.paper_plant import N_DIST
 from aeromanip.model.params import build_params, initial_state
-from aeromanip.scenarios.loader import Plan, plan
+from aeromanip.scenarios.loader import Plan, check_for_vehicle, load_scenario, plan
 from aeromanip.scenarios.schema import Scenario
 from aeromanip.sim import loop as S
 from aeromanip.sim.run import ClosedLoop, settings_vector
+from aeromanip.vehicle.catalog import VehicleChoice, choose_vehicle, load_vehicle_config
+
+__all__ = ["BATCH_KEYS", "RunInputs", "VehicleChoice", "assemble_run", "choose_vehicle", "resolve_run"]
+
+
+def _document(cfg: Config) -> dict[str, Any]:
+    """A resolved Config as a document again (optional fields left unset dropped)."""
+
+    def strip(d: Any) -> Any:
+        return {k: strip(v) for k, v in d.items() if v is not None} if isinstance(d, dict) else d
+
+    return strip(to_document(cfg))
+
+
+def resolve_run(
+    scenario: str | Path | Scenario,
+    vehicle: str | Path | None = None,
+    config: str | Path | Config | None = None,
+    overrides: Sequence[str] = (),
+) -> tuple[Scenario, Config, VehicleChoice]:
+    """The scenario as it runs on ``vehicle``, the configuration and the vehicle chosen.
+
+    ``config``: a ``--config`` file merged over the vehicle file, or a :class:`Config` (then it
+    is the vehicle: ``vehicle`` only picks the scenario's per-vehicle table and the name that
+    results record). The scenario's ``config`` overrides apply next, then ``overrides``. A
+    scenario object is taken as it is (its per-vehicle tables were merged when it was loaded).
+    Raises ConfigError (one line) for a bad vehicle, scenario or configuration."""
+    choice = choose_vehicle(vehicle)
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, choice.name)
+    stack = list(sc.config) + list(overrides)
+    if isinstance(config, Config):
+        cfg = config_from_document(apply_overrides(_document(config), stack)) if stack else config
+    else:
+        cfg = load_vehicle_config(vehicle, config, stack)
+    check_for_vehicle(sc, cfg, choice.name)
+    return sc, cfg, choice
 
 BATCH_KEYS = ("x", "par", "mpar", "cpar", "cst", "sv", "ref_t", "ref_wp", "arm_t", "arm_wp", "dist")
 

@@ -21,13 +21,11 @@ import numpy as np
 from numba import njit, prange
 
 from aeromanip.model.layout import P_N_ROT
-from aeromanip.runner import resolve
-from aeromanip.scenarios.loader import plan
 from aeromanip.sim import loop as S
+from aeromanip.sim.assemble import assemble_run, resolve_run
 from aeromanip.sim.integrator import make_rk4_buffer
 from aeromanip.sim.layout import METRICS
 from aeromanip.sim.plants import PLANTS
-from aeromanip.sim.run import closed_loop, settings_vector
 
 
 @njit(parallel=True, cache=True)
@@ -115,21 +113,13 @@ def run_batch(
     overrides: Sequence[str] = (),
     plant: str = "paper",
     parallel: bool = True,
+    vehicle: str | None = None,
 ) -> np.ndarray:
     """The loop metrics (``loop.M_*`` columns) of one run per seed, shape (len(seeds), N_METRICS):
-    the scenario as ``aeromanip run`` runs it, only the seed differs."""
-    sc, cfg = resolve(scenario, config, overrides)
-    pl = plan(sc, cfg)
-    setup = closed_loop(cfg, controller)
-    sv0 = settings_vector(cfg, sc.duration, with_noise=True, with_wind=True, obj=pl.object_position,
-                          grasp_tolerance=sc.object.grasp_tolerance, reach_end=pl.reach_end,
-                          grasp_window=sc.object.grasp_window)
-    rows = []
-    for seed in seeds:
-        sv = sv0.copy()
-        sv[S.SV_SEED] = seed
-        rows.append({"x": setup.x0, "par": setup.par, "mpar": setup.mpar, "cpar": setup.cpar, "cst": setup.cst,
-                     "sv": sv, "ref_t": pl.ref_t, "ref_wp": pl.ref_wp, "arm_t": pl.arm_t, "arm_wp": pl.arm_wp,
-                     "dist": setup.dist})
+    the scenario as ``aeromanip run`` runs it on ``vehicle``, only the seed differs (each run is
+    built by :func:`aeromanip.sim.assemble.assemble_run`, sharing one memo)."""
+    sc, cfg, _ = resolve_run(scenario, vehicle, config, overrides)
+    memo: dict = {}
+    rows = [assemble_run(cfg, sc, controller, seed=seed, memo=memo).batch_row() for seed in seeds]
     metrics, _ = run_inputs(stack(rows), plant, parallel=parallel)
     return metrics

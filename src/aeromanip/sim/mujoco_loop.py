@@ -39,7 +39,7 @@ def simulate_mujoco(setup, sv: np.ndarray, ref_t, ref_wp, arm_t, arm_wp, log: np
     work = np.zeros(S.work_size(n, x.size))
     n_steps = int(sv[S.SV_N_STEPS])
     S.start(x, sv, dist, metrics, work)
-    f_cmd, tau_j = S.f_cmd_view(work, n)
+    f_cmd, tau_j = S.f_cmd_view(work, n, plant.n_joints)
     args = (par, mpar, setup.cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
     for k in range(n_steps + 1):
         if S.tick_control(k, x, *args) and plant.has_object:

@@ -19,7 +19,7 @@ import numpy as np
 from aeromanip.config.schema import Arm, ArmJoint, Config
 from aeromanip.errors import VehicleError
 from aeromanip.vehicle import allocation as alloc
-from aeromanip.vehicle.spec import MAX_JOINTS, ArmSpec, JointSpec, RotorSpec, VehicleSpec
+from aeromanip.vehicle.spec import MAX_JOINTS, MAX_ROTORS, ArmSpec, JointSpec, RotorSpec, VehicleSpec
 
 UNIT_TOL = 1e-6  # |norm - 1| allowed for a unit vector (rotor direction, joint axis)
 _E3 = (0.0, 0.0, 1.0)
@@ -278,8 +278,6 @@ def allocation(v: VehicleSpec) -> np.ndarray:
 
 
 def _check_rotors(cfg: Config) -> None:
-    from aeromanip.model.layout import MAX_ROTORS
-
     r = cfg.rotors
     field = _rotor_field(cfg)
     value = r.positions if r.positions is not None else r.angles_deg

@@ -8,7 +8,9 @@ is; :func:`vehicle_summary` adds rotors, joints and actuation.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -40,6 +42,32 @@ def resolve_vehicle(name_or_path: str | Path) -> Path:
             raise VehicleError(f"vehicle '{text}': no such file")
         return p
     raise VehicleError(f"vehicle '{text}': unknown (shipped: {', '.join(shipped)}; or give a .toml file)")
+
+
+DEFAULT_VEHICLE = "paper"  # the vehicle of a run that names none (paper.toml alone)
+
+
+@dataclass(frozen=True)
+class VehicleChoice:
+    """The vehicle a run uses: its name (a shipped name, or a vehicle file's stem, which also
+    selects a scenario's ``[vehicles.NAME]`` table), its file and the file's SHA-256."""
+
+    name: str
+    file: str | None  # absolute path of the vehicle file (None: paper.toml alone)
+    sha256: str | None  # of the vehicle file's bytes
+
+    def as_json(self) -> dict[str, str | None]:
+        return {"name": self.name, "file": self.file, "sha256": self.sha256}
+
+
+def choose_vehicle(vehicle: str | Path | None) -> VehicleChoice:
+    """The vehicle named by ``--vehicle NAME|FILE`` (None: the paper vehicle); raises
+    :class:`aeromanip.errors.VehicleError` (a ConfigError) for an unknown name or a missing file."""
+    if vehicle is None:
+        return VehicleChoice(DEFAULT_VEHICLE, None, None)
+    path = resolve_vehicle(vehicle)
+    name = str(vehicle) if str(vehicle) in shipped_vehicles() else path.stem
+    return VehicleChoice(name, str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest())
 
 
 def vehicle_description(path: str | Path) -> str:

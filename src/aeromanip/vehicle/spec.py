@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from aeromanip._types import Mat3, Vec3
 
 MAX_JOINTS = 8  # the compiled chain's fixed capacity (at least 7-DoF arms, general-core.md)
+MAX_ROTORS = 12  # the compiled rotor arrays' fixed capacity
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,9 @@
 """Animation of vehicle, arm and object (side view, world Y-Z plane), controllers side by side.
 
-Drawn from result files: the body is the rotor span through O_h along body y, the links are
-drawn from the logged joint angles (Eq. 10 corrected) and attitude, the object is a cross until
+Drawn from result files: the body is the rotor span through O_h along body y, the arm is the
+polyline pivot -> joint origins -> end effector from the chain's forward kinematics at the logged
+joint angles (any arm; Eq. 10 corrected for the paper's) and attitude, projected on the world y-z
+plane; the object is a cross until
 grasped and then rides at the end effector. GIF always (Pillow, which matplotlib depends on); MP4
 as well when ``ffmpeg`` is on the PATH.
 """
@@ -19,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from aeromanip.analysis.derived import arm_points  # noqa: E402
 from aeromanip.viz.figures import LABEL, ORDER  # noqa: E402
 
 
@@ -33,17 +36,32 @@ def _quat_to_R(q: np.ndarray) -> np.ndarray:
     )
 
 
-def _geometry(ts: dict, i: int, l1: float, l2: float, d: float, pivot: np.ndarray):
+def _arm_chain(cfg_doc: dict) -> np.ndarray:
+    """The packed chain of a result's resolved configuration (config.toml as a document)."""
+    from aeromanip.config.loader import config_from_document
+    from aeromanip.model.chain import pack_chain
+    from aeromanip.vehicle.build import vehicle_spec
+
+    return pack_chain(vehicle_spec(config_from_document(cfg_doc)).arm)
+
+
+def _polyline(ts: dict, chain: np.ndarray) -> np.ndarray:
+    """Per logged row the arm's points in body axes (N, k, 3); a joint origin that coincides
+    with the point before it (the paper's first joint sits on the pivot) is drawn once."""
+    pts = arm_points(np.asarray(ts["theta"]).reshape(len(ts["time"]), -1), chain)
+    if pts.shape[1] == 0:
+        return pts
+    keep = [0] + [k for k in range(1, pts.shape[1]) if np.max(np.abs(pts[:, k] - pts[:, k - 1])) > 1e-12]
+    return pts[:, keep]
+
+
+def _geometry(ts: dict, i: int, arm: np.ndarray, d: float):
     p = ts["position"][i]
     R = _quat_to_R(ts["quaternion"][i])
-    t1, t2 = ts["theta"][i]
-    u = lambda a: np.array([0.0, np.cos(a), np.sin(a)])  # noqa: E731
-    j1 = pivot
-    j2 = pivot + l1 * u(t1)
-    ee = j2 + l2 * u(t1 + t2)
     body = np.array([[0.0, -d, 0.0], [0.0, d, 0.0]])
     world = lambda v: p + R @ v  # noqa: E731
-    return np.array([world(b) for b in body]), np.array([world(j1), world(j2), world(ee)])
+    links = np.array([world(v) for v in arm[i]]) if arm.shape[1] else np.array([world(np.zeros(3))])
+    return np.array([world(b) for b in body]), links
 
 
 def animate(
@@ -52,10 +70,8 @@ def animate(
     """Write ``<out>.gif`` (and ``<out>.mp4`` with ffmpeg); ``runs`` maps controller -> time series,
     ``speed`` is simulated seconds per wall-clock second of the animation."""
     ctrls = [c for c in ORDER if c in runs] + [c for c in runs if c not in ORDER]
-    arm = cfg_doc["arm"]
-    l1, l2 = arm["link1"]["length"], arm["link2"]["length"]
+    chain = _arm_chain(cfg_doc)
     d = cfg_doc["rotors"]["radius"]
-    pivot = np.array(arm["pivot"], dtype=float)
     t = runs[ctrls[0]]["time"]
     dt_log = float(t[1] - t[0]) if len(t) > 1 else 0.01
     step = max(1, int(round(speed / (fps * dt_log))))
@@ -81,9 +97,9 @@ def animate(
         obj = ts["attrs"].get("object_position_m")
         (objm,) = ax.plot([], [], "rs", ms=7)
         text = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
-        artists.append((ts, body, links, path, objm, text, obj))
+        artists.append((ts, body, links, path, objm, text, obj, _polyline(ts, chain)))
 
-    for _, *arts, _obj in artists:
+    for _, *arts, _obj, _arm in artists:
         for a in arts:
             a.set_animated(True)
     fig.tight_layout()
@@ -96,9 +112,9 @@ def animate(
     images = []
     for i in frames:
         canvas.restore_region(background)
-        for ts, body, links, path, objm, text, obj in artists:
+        for ts, body, links, path, objm, text, obj, arm in artists:
             k = min(i, len(ts["time"]) - 1)
-            b, lk = _geometry(ts, k, l1, l2, d, pivot)
+            b, lk = _geometry(ts, k, arm, d)
             body.set_data(b[:, 1], b[:, 2])
             links.set_data(lk[:, 1], lk[:, 2])
             path.set_data(ts["end_effector"][: k + 1, 1], ts["end_effector"][: k + 1, 2])

@@ -131,9 +131,11 @@ def fig_joints(runs: dict, out: Path, name: str = "joints") -> list[Path]:
     fig, axes, ctrls = _panels(runs, "arm joints", nrows=2, height=3.0)
     for j, c in enumerate(ctrls):
         ts = runs[c]
-        for i in range(2):
-            axes[0, j].plot(ts["time"], np.degrees(ts["theta"][:, i]), label=f"theta{i + 1}")
-            axes[1, j].plot(ts["time"], ts["joint_torque"][:, i], label=f"tau{i + 1}")
+        theta = np.asarray(ts["theta"]).reshape(len(ts["time"]), -1)
+        tau = np.asarray(ts["joint_torque"]).reshape(len(ts["time"]), -1)
+        for i in range(theta.shape[1]):  # one line per joint, any arm
+            axes[0, j].plot(ts["time"], np.degrees(theta[:, i]), label=f"theta{i + 1}")
+            axes[1, j].plot(ts["time"], tau[:, i], label=f"tau{i + 1}")
         axes[1, j].set_xlabel("time [s]")
         for r in range(2):
             axes[r, j].grid(alpha=0.3)
