@@ -26,7 +26,7 @@ from aeromanip.config.loader import load_config  # noqa: E402
 from aeromanip.model import arm as A  # noqa: E402
 from aeromanip.model import layout as L  # noqa: E402
 from aeromanip.model.full_plant import WS_FULL, full_derivative  # noqa: E402
-from aeromanip.model.paper_plant import N_DIST, paper_derivative  # noqa: E402
+from aeromanip.model.paper_plant import N_DIST, WS_PAPER, paper_derivative  # noqa: E402
 from aeromanip.model.params import hover_trim  # noqa: E402
 from aeromanip.mujoco import crosscheck as C  # noqa: E402
 from aeromanip.mujoco.plant import MujocoPlant  # noqa: E402
@@ -143,8 +143,9 @@ def test_open_loop_trajectories_agree_to_integration_accuracy(config, lag, load)
     gaps = {dt: C.max_difference(*out[dt]) for dt in DTS}
     traj = out[DTS[1]][1]
     turn = np.degrees(max(C.attitude_angle(traj[0, L.X_Q : L.X_Q + 4], r[L.X_Q : L.X_Q + 4]) for r in traj))
+    thd = L.x_thd(2)
     print(
-        f"\n(b) {config} lag={lag} load={load}: max |theta_dot| {np.abs(traj[:, L.X_THD : L.X_THD + 2]).max():.1f}"
+        f"\n(b) {config} lag={lag} load={load}: max |theta_dot| {np.abs(traj[:, thd : thd + 2]).max():.1f}"
         f" rad/s, max |omega| {np.linalg.norm(traj[:, L.X_W : L.X_W + 3], axis=1).max():.2f} rad/s,"
         f" max attitude change from the start {turn:.0f} deg"
     )
@@ -155,13 +156,40 @@ def test_open_loop_trajectories_agree_to_integration_accuracy(config, lag, load)
     assert g["th"] < 1e-6 and g["thd"] < 1e-5 and g["f"] < 1e-8
 
 
+def oracle_derivative(x, f, tau, dist, opar, par) -> np.ndarray:
+    """The exact plant's derivative by the 2-link closed forms (``model/arm.py``, the oracle),
+    read like :func:`C.normalized_derivative` (quaternion normalised for the dynamics)."""
+    from aeromanip.model.rotors import acting_wrench
+    from aeromanip.quat import quat_derivative, rotate, rotate_inv
+
+    xn = x.copy()
+    xn[L.X_Q : L.X_Q + 4] /= np.linalg.norm(x[L.X_Q : L.X_Q + 4])
+    dx = np.zeros_like(x)
+    F, T = acting_wrench(xn, f, par, L.x_rotor(2), dx)
+    M = np.zeros(64)
+    r = np.zeros(8)
+    A.oracle_full_assemble(xn, F[2], T, tau, dist, opar, M, r)
+    a = np.linalg.solve(M.reshape(8, 8), r)
+    q, w = xn[L.X_Q : L.X_Q + 4], xn[L.X_W : L.X_W + 3]
+    u = np.array(rotate_inv(q, xn[L.X_V : L.X_V + 3]))
+    dx[L.X_P : L.X_P + 3] = xn[L.X_V : L.X_V + 3]
+    dx[L.X_V : L.X_V + 3] = rotate(q, a[:3] + np.cross(w, u))
+    dx[L.X_Q : L.X_Q + 4] = quat_derivative(x[L.X_Q : L.X_Q + 4], w)
+    dx[L.X_W : L.X_W + 3] = a[3:6]
+    dx[L.X_TH : L.X_TH + 2] = xn[L.x_thd(2) : L.x_thd(2) + 2]
+    dx[L.x_thd(2) : L.x_thd(2) + 2] = a[6:8]
+    return dx
+
+
 @cache
 def model_floor(config: str, lag: float, load: bool, dt: float = 0.0005):
     """The same RK4 scheme (``rk4_step_python``) around MuJoCo's derivative and around ours
-    over the 3 s run at ``dt``: the largest gap in the first second and over the whole run.
-    Only round-off separates the two, amplified by the chaotic arm (a 1e-15 kick to a joint
-    rate grows ~1e4-fold in 3 s), so this is the floor below which no integrator gap can be
-    resolved."""
+    over the 3 s run at ``dt``: the largest gap in the first second and over the whole run, and
+    the round-off floor over the whole run. Only round-off separates the two, amplified by the
+    chaotic arm (a 1e-15 kick to a joint rate grows ~1e4-fold in 3 s), so this is the floor below
+    which no integrator gap can be resolved. One pair of trajectories is one sample of that
+    amplified round-off; the floor is the larger of two samples: MuJoCo's derivative against
+    ours, and ours (the general chain) against the same physics in the 2-link closed forms."""
     pl = plant(config, lag, load, dt)
     par = pl.par
     x0 = C.tumbling_initial_state(par)
@@ -169,8 +197,11 @@ def model_floor(config: str, lag: float, load: bool, dt: float = 0.0005):
     dist = C.constant_dist()
     xa = x0.copy()
     xb = x0.copy()
+    xc = x0.copy()
+    opar = A.oracle_params(pl.cfg, pl.load_attached)
     first = dict.fromkeys(C.QUANTITIES, 0.0)
     whole = dict.fromkeys(C.QUANTITIES, 0.0)
+    floor_whole = dict.fromkeys(C.QUANTITIES, 0.0)
     n = int(round(DURATION / dt))
     for k in range(n):
         f, tau = inputs(k * dt)
@@ -178,11 +209,15 @@ def model_floor(config: str, lag: float, load: bool, dt: float = 0.0005):
         C.rk4_step_python(
             lambda x, f=f, tau=tau: C.normalized_derivative(full_derivative, x, f, tau, dist, par), xb, dt
         )
+        # a second sample of the round-off: the same physics by today's 2-link closed forms
+        C.rk4_step_python(lambda x, f=f, tau=tau: oracle_derivative(x, f, tau, dist, opar, par), xc, dt)
         for q, v in C.state_difference(xa, xb).items():
             whole[q] = max(whole[q], v)
             if (k + 1) * dt <= 1.0 + 1e-12:
                 first[q] = max(first[q], v)
-    return first, whole
+        for q, v in C.state_difference(xb, xc).items():
+            floor_whole[q] = max(floor_whole[q], v)
+    return first, whole, {q: max(whole[q], floor_whole[q]) for q in whole}
 
 
 @pytest.mark.parametrize(("config", "lag", "load"), CASES)
@@ -192,7 +227,7 @@ def test_same_scheme_on_both_derivatives_agrees_to_round_off(config, lag, load):
     loop run at 0.5 ms: the trajectories agree to ~1e-13 over the first second and to round-off
     amplified by the chaotic arm after 3 s, i.e. the two models agree at every one of the 24000
     stage states, not only at sampled ones."""
-    first, whole = model_floor(config, lag, load)
+    first, whole, _ = model_floor(config, lag, load)
     print(f"\n(b) same RK4 scheme on both derivatives, {config} lag={lag} load={load}, dt 0.5 ms:")
     print(f"    max gap over 1 s: {fmt(first)}")
     print(f"    max gap over 3 s: {fmt(whole)}")
@@ -221,7 +256,7 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
         own[dt] = (C.max_difference(mj, ref), C.max_difference(us, ref))
     own_ratio_mj = {k: own[0.002][0][k] / own[0.001][0][k] for k in keys}
     own_ratio_us = {k: own[0.002][1][k] / own[0.001][1][k] for k in keys}
-    _, floor = model_floor(config, lag, load)
+    _, _, floor = model_floor(config, lag, load)
     print(f"\n(b) {config} lag={lag} load={load}")
     print(f"    gap ratio 2->1 ms:   {fmt(ratio)}")
     print(f"    gap ratio 1->0.5 ms: {fmt(ratio_fine)}")
@@ -247,12 +282,12 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
 
 
 def hover_state(par, theta, theta_dot) -> np.ndarray:
-    x = np.zeros(L.state_size(int(par[L.P_N_ROT])))
+    x = np.zeros(L.state_size(int(par[L.P_N_ROT]), 2))
     x[L.X_P + 2] = 1.0
     x[L.X_Q] = 1.0
     x[L.X_TH : L.X_TH + 2] = theta
-    x[L.X_THD : L.X_THD + 2] = theta_dot
-    x[L.X_F :] = hover_trim(x, par)
+    x[L.x_thd(2) : L.x_thd(2) + 2] = theta_dot
+    x[L.x_rotor(2) :] = hover_trim(x, par)
     return x
 
 
@@ -262,11 +297,12 @@ def paper_vs_full(pl, x, f, tau):
     d = np.zeros(N_DIST)
     dp = np.zeros(pl.nx)
     df = np.zeros(pl.nx)
-    paper_derivative(x, f, tau, d, par, dp)
+    paper_derivative(x, f, tau, d, par, dp, np.zeros(WS_PAPER))
     full_derivative(x, f, tau, d, par, df, np.zeros(WS_FULL))
     dm = pl.accelerations(x, f, tau, d)
+    opar = A.oracle_params(pl.cfg, pl.load_attached)  # the closed forms read their own layout
     trig = A.arm_trig(x[L.X_TH : L.X_TH + 2])
-    J = np.array(A.inertia_total(trig, par, A.arm_positions(trig, par)))
+    J = np.array(A.inertia_total(trig, opar, A.arm_positions(trig, opar)))
     return dp, df, dm, J
 
 
@@ -275,7 +311,7 @@ QUINTIC_TO = np.array([-np.pi / 2, 0.0])  # hanging straight down (Fig. 4's end)
 QUINTIC_T = 0.6  # s, the "fast arm motion" of model-notes
 
 
-def quintic_feedforward(par, t: float) -> np.ndarray:
+def quintic_feedforward(opar, t: float) -> np.ndarray:
     """Fixed-base computed torque (no feedback) of a quintic joint move in 0.6 s from stretched out
     to hanging (Fig. 4's move, fast), at hover attitude: what the paper's arm model needs to
     follow it exactly; peak joint acceleration 25 rad/s^2."""
@@ -288,8 +324,8 @@ def quintic_feedforward(par, t: float) -> np.ndarray:
     d = QUINTIC_TO - QUINTIC_FROM
     th, thd, thdd = QUINTIC_FROM + pos * d, vel * d, acc * d
     trig = A.arm_trig(th)
-    M11, M12, M22 = A.arm_mass_matrix(trig, par)
-    b = A.arm_bias(trig, thd, (0.0, 0.0, -par[L.P_G]), par, A.arm_position_partials(trig, par))
+    M11, M12, M22 = A.arm_mass_matrix(trig, opar)
+    b = A.arm_bias(trig, thd, (0.0, 0.0, -opar[A.P_G]), opar, A.arm_position_partials(trig, opar))
     return np.array([M11 * thdd[0] + M12 * thdd[1] + b[0], M12 * thdd[0] + M22 * thdd[1] + b[1]])
 
 
@@ -309,11 +345,11 @@ def test_paper_plant_differs_from_full_plant_at_fast_arm_motion():
     print("\n(c) paper plant vs full plant at hover (level, at rest, hover-trim thrusts):")
     for name, (th, thd, tau) in cases.items():
         x = hover_state(par, th, thd)
-        dp, df, dm, J = paper_vs_full(pl, x, x[L.X_F :].copy(), np.array(tau))
+        dp, df, dm, J = paper_vs_full(pl, x, x[L.x_rotor(2) :].copy(), np.array(tau))
         dw = df[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]
         torque = float(np.linalg.norm(J @ dw))
         dv = float(np.linalg.norm(df[L.X_V : L.X_V + 3] - dp[L.X_V : L.X_V + 3]))
-        dth = np.abs(df[L.X_THD : L.X_THD + 2] - dp[L.X_THD : L.X_THD + 2]).max()
+        dth = np.abs(df[L.x_thd(2) : L.x_thd(2) + 2] - dp[L.x_thd(2) : L.x_thd(2) + 2]).max()
         print(
             f"    {name:27s} theta_dot {thd} rad/s, tau_j {tau} N m: |d omega_dot| {np.linalg.norm(dw):6.2f} rad/s^2"
             f" = {torque:4.2f} N m, |d v_dot| {dv:5.2f} m/s^2, |d theta_ddot| {dth:5.1f} rad/s^2;"
@@ -324,11 +360,11 @@ def test_paper_plant_differs_from_full_plant_at_fast_arm_motion():
         assert np.linalg.norm(dm[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]) > 0.5 * np.linalg.norm(dw)
     # along a fast arm move (the full plant's own trajectory, 0.6 s)
     x = hover_state(par, QUINTIC_FROM, (0.0, 0.0))
-    f = x[L.X_F :].copy()
+    f = x[L.x_rotor(2) :].copy()
     kbuf = make_rk4_buffer(x.size)
     peak = 0.0
     for k in range(int(round(QUINTIC_T / pl.dt))):
-        tau = quintic_feedforward(par, k * pl.dt)
+        tau = quintic_feedforward(A.oracle_params(pl.cfg, pl.load_attached), k * pl.dt)
         dp, df, _, J = paper_vs_full(pl, x, f, tau)
         peak = max(peak, float(np.linalg.norm(J @ (df[L.X_W : L.X_W + 3] - dp[L.X_W : L.X_W + 3]))))
         rk4_step(PLANT_FULL, x, f, tau, np.zeros(N_DIST), par, pl.dt, kbuf)
@@ -345,15 +381,16 @@ def test_paper_plant_attitude_gap_grows_in_open_loop():
     pl = plant("paper", 0.0, False)
     par = pl.par
     x0 = hover_state(par, QUINTIC_FROM, (0.0, 0.0))
-    f = x0[L.X_F :].copy()
+    f = x0[L.x_rotor(2) :].copy()
     xp, xf = x0.copy(), x0.copy()
     pl.set_state(x0)
     kbuf = make_rk4_buffer(x0.size)
     d = np.zeros(N_DIST)
     gaps = []
     print("\n(c) open loop, attitude gap paper vs full (deg), MuJoCo vs full (rad), every 0.1 s:")
+    opar = A.oracle_params(pl.cfg, pl.load_attached)
     for k in range(1000):
-        tau = quintic_feedforward(par, k * pl.dt)
+        tau = quintic_feedforward(opar, k * pl.dt)
         rk4_step(PLANT_PAPER, xp, f, tau, d, par, pl.dt, kbuf)
         rk4_step(PLANT_FULL, xf, f, tau, d, par, pl.dt, kbuf)
         pl.step(f, tau, d)

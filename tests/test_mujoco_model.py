@@ -111,7 +111,7 @@ def test_geometry_matches_our_kinematics(overrides):
         mujoco.mj_forward(m, d)
         R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
         p = x[L.X_P : L.X_P + 3]
-        rho = A.arm_positions(A.arm_trig(x[L.X_TH : L.X_TH + 2]), par)
+        rho = A.arm_positions(A.arm_trig(x[L.X_TH : L.X_TH + 2]), A.oracle_params(pl.cfg, pl.load_attached))
         np.testing.assert_allclose(d.xipos[m.body("body").id], p, atol=1e-14)
         np.testing.assert_allclose(d.xipos[m.body("link1").id], p + R @ rho[0], atol=1e-14)
         np.testing.assert_allclose(d.xipos[m.body("link2").id], p + R @ rho[1], atol=1e-14)
@@ -141,9 +141,10 @@ def test_mass_properties(overrides):
     for attached in (False, True):
         pl = MujocoPlant(cfg, load_attached=attached)
         m, d, par = pl.model, pl.data, pl.par
+        opar = A.oracle_params(pl.cfg, attached)  # the 2-link closed forms' own parameters
         vehicle = [m.body(n).id for n in ("body", "link1", "link2")] + ([m.body("load").id] if attached else [])
         assert m.body_subtreemass[m.body("body").id] == pytest.approx(sum(m.body_mass[vehicle]), abs=1e-15)
-        assert m.body_subtreemass[m.body("body").id] == pytest.approx(par[L.P_M_HEXA] + A.arm_mass(par), abs=1e-14)
+        assert m.body_subtreemass[m.body("body").id] == pytest.approx(opar[A.P_M_HEXA] + A.arm_mass(opar), abs=1e-14)
         rng = np.random.default_rng(2)
         for _ in range(5):
             x = random_state(rng, par)
@@ -153,9 +154,9 @@ def test_mass_properties(overrides):
             M = np.zeros((m.nv, m.nv))
             mujoco.mj_fullM(m, d, M)
             trig = A.arm_trig(x[L.X_TH : L.X_TH + 2])
-            J = np.array(A.inertia_total(trig, par, A.arm_positions(trig, par)))
+            J = np.array(A.inertia_total(trig, opar, A.arm_positions(trig, opar)))
             np.testing.assert_allclose(M[3:6, 3:6], J, rtol=0, atol=1e-14)
-            M11, M12, M22 = A.arm_mass_matrix(trig, par)
+            M11, M12, M22 = A.arm_mass_matrix(trig, opar)
             np.testing.assert_allclose(M[6:8, 6:8], [[M11, M12], [M12, M22]], rtol=0, atol=1e-14)
 
 
@@ -166,6 +167,7 @@ def test_mass_matrix_and_rhs_match_assemble(overrides, attached):
     passive - bias), mapped to our generalised velocity [u = R^T v, omega, theta_dot], equal
     our assemble()'s M and r = Q - h at random states and inputs: the diagnostic that names the
     wrong term should the accelerations ever disagree."""
+    from aeromanip.model import full_plant as FP
     from aeromanip.model.full_plant import assemble
     from aeromanip.model.rotors import rotor_wrench
     from aeromanip.mujoco.crosscheck import random_inputs
@@ -178,10 +180,11 @@ def test_mass_matrix_and_rhs_match_assemble(overrides, attached):
         x = random_state(rng, par)
         f, tau, dist = random_inputs(rng, par)
         M_mj, r_mj = pl.generalized(x, f, tau, dist)
-        M = np.zeros(64)
-        r = np.zeros(8)
-        f_tot, tau_rot = rotor_wrench(x, par, L.X_F)  # rotors lag: the state's thrusts act
-        assemble(x, f_tot, np.array(tau_rot), tau, dist, par, M, r)
+        ws = np.zeros(FP.WS_FULL)  # assemble writes M (row-major 8 x 8) and r into its workspace
+        f_body, tau_rot = rotor_wrench(x, par, L.x_rotor(2))  # rotors lag: the state's thrusts act
+        assemble(x, np.array(f_body), np.array(tau_rot), tau, dist, par, ws)
+        M = ws[FP.FW_M : FP.FW_M + 64]
+        r = ws[FP.FW_R : FP.FW_R + 8]
         worst_M = max(worst_M, np.max(np.abs(M.reshape(8, 8) - M_mj)) / np.max(np.abs(M_mj)))
         worst_r = max(worst_r, np.max(np.abs(r - r_mj)) / max(np.max(np.abs(r_mj)), 1.0))
     print(f"\nmass matrix max rel diff {worst_M:.2e}, rhs max rel diff {worst_r:.2e}")
@@ -201,7 +204,7 @@ def test_grasp_weld_carries_the_object_like_the_rigid_load():
     mujoco.mj_forward(pl.model, pl.data)
     np.testing.assert_allclose(pl.object_position(), pl.gripper_position(), atol=1e-12)
     p_obj = pl.object_position()
-    f = x[L.X_F :].copy()
+    f = x[L.x_rotor(2) :].copy()
     pl.step(f, np.array([0.5, 0.2]), None, 200)  # the arm moves away; the object stays
     np.testing.assert_allclose(pl.object_position(), p_obj, atol=1e-12)
     assert np.linalg.norm(pl.gripper_position() - p_obj) > 0.05
@@ -243,9 +246,10 @@ def test_state_round_trip_and_thrust_state():
         pl.step(f, np.zeros(2), None)
         xs = pl.get_state()
         if tc == 0.0:
-            np.testing.assert_array_equal(xs[L.X_F :], pl.cfg.rotors.thrust_max)
+            np.testing.assert_array_equal(xs[L.x_rotor(2) :], pl.cfg.rotors.thrust_max)
         else:
-            assert np.all(xs[L.X_F :] > x[L.X_F :]) and np.all(xs[L.X_F :] < pl.cfg.rotors.thrust_max)
+            fr = L.x_rotor(2)
+            assert np.all(xs[fr:] > x[fr:]) and np.all(xs[fr:] < pl.cfg.rotors.thrust_max)
 
 
 def test_params_of_the_plant_are_those_of_its_config():

@@ -18,6 +18,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from aeromanip.model import chain as C  # noqa: E402
+from aeromanip.model import ik  # noqa: E402
 from aeromanip.mujoco.vehicle_model import build_model, mujoco_ready  # noqa: E402
 from aeromanip.quat import rotate, rotate_inv, rotmat  # noqa: E402
 from aeromanip.vehicle.spec import RotorSpec, VehicleSpec  # noqa: E402
@@ -73,8 +74,27 @@ def mujoco_forward(model, p, q, v, w, th, thd, f, tau):
     d.qvel[6 : 6 + n] = thd
     d.ctrl[: f.size] = f
     d.ctrl[f.size :] = tau
+    if model.na:  # rotors with a lag: the thrust acting is the filter's state (the rotors come first)
+        d.act[: f.size] = f
     mujoco.mj_forward(model, d)
     return d
+
+
+def our_qacc(veh: VehicleSpec, ch, m_load, g, p, q, v, w, th, thd, f, tau) -> np.ndarray:
+    """``[v_dot (world), omega_dot, theta_dd]`` of the compiled floating base (model/chain.py)
+    with the rotor wrench at O_h: what MuJoCo's ``qacc`` holds."""
+    n = th.size
+    kin = np.zeros(C.KIN_SIZE)
+    C.chain_fk(ch, th, m_load, kin)
+    N = 6 + n
+    M, r, fs = np.zeros(N * N), np.zeros(N), np.zeros(max(1, 6 * n))
+    F, T = rotor_wrench(veh, f)
+    u = np.array(rotate_inv(q, v))
+    gb = np.array(rotate_inv(q, (0.0, 0.0, -g)))
+    C.chain_floating_assemble(kin, veh.body_mass, veh.body_inertia, tuple(u), tuple(w), thd, tuple(gb),
+                              tuple(F), tuple(T), tau, fs, M, r)
+    C.solve_spd(M, r, N)
+    return np.concatenate([np.array(rotate(q, r[:3] + np.cross(w, u))), r[3:6], r[6:]])
 
 
 @pytest.mark.parametrize("n_joints", [0, 1, 3, 7])
@@ -95,28 +115,14 @@ def test_floating_base_forward_dynamics_equal_mujoco(n_joints: int) -> None:
         f = rng.uniform(0.0, 20.0, 6)
         tau = rng.uniform(-5.0, 5.0, n_joints)
         d = mujoco_forward(model, p, q, v, w, th, thd, f, tau)
-        # ours: the compiled floating base with the rotor wrench at O_h
-        kin = np.zeros(C.KIN_SIZE)
-        C.chain_fk(ch, th, m_load, kin)
-        N = 6 + n_joints
-        M = np.zeros(N * N)
-        r = np.zeros(N)
-        fs = np.zeros(max(1, 6 * n_joints))
-        F, T = rotor_wrench(veh, f)
-        u = np.array(rotate_inv(q, v))
-        gb = np.array(rotate_inv(q, (0.0, 0.0, -g)))
-        C.chain_floating_assemble(kin, veh.body_mass, veh.body_inertia, tuple(u), tuple(w), thd, tuple(gb),
-                                  tuple(F), tuple(T), tau, fs, M, r)
-        C.solve_spd(M, r, N)
-        v_dot = np.array(rotate(q, r[:3] + np.cross(w, u)))
-        ours = np.concatenate([v_dot, r[3:6], r[6:]])
-        theirs = d.qacc[:N]
+        ours = our_qacc(veh, ch, m_load, g, p, q, v, w, th, thd, f, tau)
+        theirs = d.qacc[: 6 + n_joints]
         scale = max(1.0, float(np.abs(theirs).max()))
         err = float(np.abs(ours - theirs).max()) / scale
         worst = max(worst, err)
         assert err < TOL, f"qacc differs by {err:.2e} (relative)"
         if n_joints:
-            ee = p + np.array(rotmat(q)) @ kin[C.K_PEE : C.K_PEE + 3]
+            ee = p + np.array(rotmat(q)) @ ik.tip_position(ch, th)
             np.testing.assert_allclose(ee, d.site("gripper").xpos, rtol=0, atol=1e-12)
     assert worst > 0.0  # a comparison took place
 
@@ -145,3 +151,43 @@ def test_fixed_base_mass_matrix_and_bias_equal_mujoco() -> None:
         C.chain_bias(kin, thd, gb, fs, b)
         ref = d.qfrc_bias[6:]
         np.testing.assert_allclose(b, ref, rtol=0, atol=1e-11 * max(1.0, np.abs(ref).max()))
+
+
+@pytest.mark.parametrize("name", ["paper", "quad", "quad-hook", "hexa-3dof", "hexa-tilted", "octo-6dof"])
+def test_shipped_vehicles_forward_dynamics_equal_mujoco(name: str) -> None:
+    """Every shipped vehicle, as its file describes it (URDF arm included), at random states
+    with the load attached and not: our floating base equals MuJoCo's qacc to 1e-10."""
+    from aeromanip.vehicle.build import vehicle_spec
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    cfg = load_vehicle_config(name)
+    veh = mujoco_ready(vehicle_spec(cfg))
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    n = veh.n_joints
+    g = cfg.environment.gravity
+    for attached in (False, True):
+        m_load = cfg.load.mass if attached and n else 0.0
+        model = build_model(veh, g, cfg.simulation.dt, m_load)
+        ch = C.pack_chain(veh.arm)
+        for q in random_unit_quats(rng, 8):
+            p, v, w = rng.uniform(-3, 3, 3), rng.normal(0.0, 2.0, 3), rng.normal(0.0, 2.0, 3)
+            th, thd = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
+            f = np.array([rng.uniform(r.thrust_min, r.thrust_max) for r in veh.rotors])
+            tau = np.array([rng.uniform(-1.0, 1.0) * j.torque_limit for j in veh.arm.joints]) if n else np.zeros(0)
+            d = mujoco_forward(model, p, q, v, w, th, thd, f, tau)
+            ours = our_qacc(veh, ch, m_load, g, p, q, v, w, th, thd, f, tau)
+            theirs = d.qacc[: 6 + n]
+            scale = max(1.0, float(np.abs(theirs).max()))
+            assert float(np.abs(ours - theirs).max()) / scale < TOL, (name, attached)
+
+
+@pytest.mark.parametrize("name", ["quad", "hexa-tilted", "octo-6dof"])
+def test_mujoco_plant_refuses_a_layout_it_does_not_model(name: str) -> None:
+    """The MuJoCo plant builds the paper's MJCF; another vehicle must be refused, not simulated
+    as the paper's."""
+    from aeromanip.errors import ConfigError
+    from aeromanip.mujoco.mjcf import mjcf_from_config
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    with pytest.raises(ConfigError, match=r"^plant 'mujoco': only the paper's vehicle layout"):
+        mjcf_from_config(load_vehicle_config(name))

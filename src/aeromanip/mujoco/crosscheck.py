@@ -19,10 +19,22 @@ from collections.abc import Callable
 import numpy as np
 
 from aeromanip.model import layout as L
+from aeromanip.model.chain import CHAIN_HEAD, CHAIN_STRIDE, CJ_TAU
 from aeromanip.model.paper_plant import N_DIST
-from aeromanip.model.params import euler_to_quat
+from aeromanip.model.params import arm_mass_of, chain_of, euler_to_quat
 from aeromanip.quat import quat_conj, quat_mul
 from aeromanip.sim.integrator import make_rk4_buffer, rk4_step
+
+# the cross-check runs the paper's two-joint arm (its MJCF model): state offsets for two joints
+_NJ = 2
+_X_THD = L.x_thd(_NJ)
+_X_F = L.x_rotor(_NJ)
+
+
+def _torque_limits(par: np.ndarray) -> np.ndarray:
+    """|tau_k| bounds of the two joints (N m), from the packed chain in ``par``."""
+    chain = chain_of(par)
+    return np.array([chain[CHAIN_HEAD + k * CHAIN_STRIDE + CJ_TAU] for k in range(_NJ)])
 
 Inputs = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -34,15 +46,15 @@ def random_state(rng: np.random.Generator, par: np.ndarray) -> np.ndarray:
     uniformly random attitude, body rates up to ~4 rad/s, joint angles anywhere, joint rates up
     to ~10 rad/s, rotor thrusts uniform within the bounds."""
     n = int(par[L.P_N_ROT])
-    x = np.zeros(L.state_size(n))
+    x = np.zeros(L.state_size(n, _NJ))
     x[L.X_P : L.X_P + 3] = rng.uniform(-5.0, 5.0, 3)
     x[L.X_V : L.X_V + 3] = rng.normal(0.0, 2.0, 3)
     q = rng.normal(size=4)
     x[L.X_Q : L.X_Q + 4] = q / np.linalg.norm(q)
     x[L.X_W : L.X_W + 3] = rng.normal(0.0, 2.0, 3)
     x[L.X_TH : L.X_TH + 2] = rng.uniform(-np.pi, np.pi, 2)
-    x[L.X_THD : L.X_THD + 2] = rng.normal(0.0, 5.0, 2)
-    x[L.X_F : L.X_F + n] = rng.uniform(par[L.P_F_MIN], par[L.P_F_MAX], n)
+    x[_X_THD : _X_THD + 2] = rng.normal(0.0, 5.0, 2)
+    x[_X_F : _X_F + n] = rng.uniform(par[L.P_F_MIN], par[L.P_F_MAX], n)
     return x
 
 
@@ -51,7 +63,7 @@ def random_inputs(rng: np.random.Generator, par: np.ndarray) -> tuple[np.ndarray
     limits: saturation is part of the plant) and a disturbance (force, torque, wind)."""
     n = int(par[L.P_N_ROT])
     f = rng.uniform(par[L.P_F_MIN] - 1.0, par[L.P_F_MAX] + 1.0, n)
-    lim = par[L.P_TAU_J_MAX : L.P_TAU_J_MAX + 2]
+    lim = _torque_limits(par)
     tau = rng.uniform(-1.2, 1.2, 2) * lim
     dist = np.concatenate([rng.normal(0.0, 1.0, 3), rng.normal(0.0, 0.2, 3), rng.normal(0.0, 2.0, 3)])
     return f, tau, dist
@@ -64,8 +76,8 @@ def block_errors(dx_a: np.ndarray, dx_b: np.ndarray) -> dict[str, float]:
     blocks = {
         "v_dot": slice(L.X_V, L.X_V + 3),
         "omega_dot": slice(L.X_W, L.X_W + 3),
-        "theta_ddot": slice(L.X_THD, L.X_THD + 2),
-        "f_dot": slice(L.X_F, dx_b.size),
+        "theta_ddot": slice(_X_THD, _X_THD + 2),
+        "f_dot": slice(_X_F, dx_b.size),
     }
     out = {}
     for name, s in blocks.items():
@@ -89,8 +101,8 @@ def state_difference(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
         "att": attitude_angle(a[L.X_Q : L.X_Q + 4], b[L.X_Q : L.X_Q + 4]),
         "w": float(np.linalg.norm(a[L.X_W : L.X_W + 3] - b[L.X_W : L.X_W + 3])),
         "th": float(np.max(np.abs(a[L.X_TH : L.X_TH + 2] - b[L.X_TH : L.X_TH + 2]))),
-        "thd": float(np.max(np.abs(a[L.X_THD : L.X_THD + 2] - b[L.X_THD : L.X_THD + 2]))),
-        "f": float(np.max(np.abs(a[L.X_F :] - b[L.X_F :]), initial=0.0)),
+        "thd": float(np.max(np.abs(a[_X_THD : _X_THD + 2] - b[_X_THD : _X_THD + 2]))),
+        "f": float(np.max(np.abs(a[_X_F :] - b[_X_F :]), initial=0.0)),
     }
 
 
@@ -98,20 +110,20 @@ def tumbling_initial_state(par: np.ndarray) -> np.ndarray:
     """The open-loop runs' start: 1 m up, moving, tilted (roll 20, pitch -15, yaw 30 deg),
     rotating, the arm swinging; thrusts at the collective hover value."""
     n = int(par[L.P_N_ROT])
-    x = np.zeros(L.state_size(n))
+    x = np.zeros(L.state_size(n, _NJ))
     x[L.X_P : L.X_P + 3] = (0.0, 0.0, 1.0)
     x[L.X_V : L.X_V + 3] = (0.5, -0.3, 0.2)
     x[L.X_Q : L.X_Q + 4] = euler_to_quat(np.radians(20.0), np.radians(-15.0), np.radians(30.0))
     x[L.X_W : L.X_W + 3] = (0.5, -0.8, 0.3)
     x[L.X_TH : L.X_TH + 2] = (-1.2, 0.5)
-    x[L.X_THD : L.X_THD + 2] = (2.0, -3.0)
-    x[L.X_F : L.X_F + n] = hover_collective(par)
+    x[_X_THD : _X_THD + 2] = (2.0, -3.0)
+    x[_X_F : _X_F + n] = hover_collective(par)
     return x
 
 
 def hover_collective(par: np.ndarray) -> float:
     """Per-rotor thrust that holds the whole vehicle's weight, N."""
-    m_tot = par[L.P_M_HEXA] + par[L.P_M1] + par[L.P_M2] + par[L.P_M_LOAD]
+    m_tot = par[L.P_M_HEXA] + arm_mass_of(par)  # links plus the carried load
     return m_tot * par[L.P_G] / par[L.P_N_ROT]
 
 
@@ -128,7 +140,7 @@ def fast_arm_inputs(par: np.ndarray, hold: float = 0.004) -> Inputs:
       rotor-dependent phases (roll, pitch and yaw torques that vary)."""
     n = int(par[L.P_N_ROT])
     f_h = hover_collective(par)
-    lim = par[L.P_TAU_J_MAX : L.P_TAU_J_MAX + 2].copy()
+    lim = _torque_limits(par).copy()
     phase = np.arange(n, dtype=float)
 
     def inputs(t: float) -> tuple[np.ndarray, np.ndarray]:

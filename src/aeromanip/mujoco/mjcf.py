@@ -47,7 +47,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from aeromanip.config.schema import Config
-from aeromanip.model.params import build_params, euler_to_quat, rotor_positions
+from aeromanip.errors import ConfigError
+from aeromanip.model.params import euler_to_quat, rotor_positions
 
 INERTIA_EPS = 1e-9  # kg m^2, smallest principal link inertia handed to MuJoCo
 OBJECT_INERTIA = 1e-9  # kg m^2, isotropic inertia of the free object (a point mass for the model)
@@ -86,14 +87,30 @@ def _v(a) -> str:
 
 def end_effector_world(cfg: Config) -> np.ndarray:
     """World position of the end effector at ``cfg.initial`` (where the object is placed)."""
-    from aeromanip.model.arm import arm_positions, arm_trig
+    from aeromanip.model.chain import pack_chain
+    from aeromanip.model.ik import tip_position
     from aeromanip.quat import rotate
+    from aeromanip.vehicle.build import vehicle_spec
 
-    par = build_params(cfg)
     th = np.radians(cfg.initial.theta_deg)
-    rho_l = np.array(arm_positions(arm_trig(th), par)[2])
+    rho_l = tip_position(pack_chain(vehicle_spec(cfg).arm), th)  # Eq. 10c (corrected) for the paper arm
     q = euler_to_quat(*np.radians(cfg.initial.attitude_deg))
     return np.array(cfg.initial.position) + np.array(rotate(q, rho_l))
+
+
+def require_paper_layout(cfg: Config) -> None:
+    """The MJCF plant knows the paper's layout only (the 2-link arm of ``arm.link1`` / ``link2``,
+    rotors on the circle along +z_b); any other vehicle is refused in one line rather than
+    simulated as the paper's. (``vehicle_model.build_spec`` models any vehicle; the plant does
+    not use it yet.)"""
+    from aeromanip.vehicle.build import arm_kind
+
+    r = cfg.rotors
+    if arm_kind(cfg.arm) != "paper" or r.positions is not None or r.directions is not None:
+        raise ConfigError(
+            "plant 'mujoco': only the paper's vehicle layout (2-link arm, coplanar rotors on a circle) so far; "
+            "use --plant paper or full for this vehicle"
+        )
 
 
 def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, visual: bool = True) -> str:
@@ -101,7 +118,9 @@ def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, 
 
     ``load_attached``: the load rides rigidly at the gripper from the start (no object body).
     ``object_pos``: world position of the object to grasp (default: the end effector at
-    ``cfg.initial``). ``visual``: add massless, collision-free geoms for rendering."""
+    ``cfg.initial``). ``visual``: add massless, collision-free geoms for rendering. Raises
+    ConfigError for a vehicle other than the paper's layout (see :func:`require_paper_layout`)."""
+    require_paper_layout(cfg)
     cfg = mujoco_config(cfg)
     a, r, b = cfg.arm, cfg.rotors, cfg.body
     l1, l2 = a.link1, a.link2

@@ -58,15 +58,20 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.n_rotors = rotor_positions(self.cfg).shape[0]
-        self.nx = L.state_size(self.n_rotors)
+        # joints named joint1..jointN in the model; the state's joint blocks are n_joints wide
+        self.n_joints = sum(1 for j in range(m.njnt) if m.joint(j).name.startswith("joint"))
+        self.nx = L.state_size(self.n_rotors, self.n_joints)
+        self._x_thd = L.x_thd(self.n_joints)
+        self._x_f = L.x_rotor(self.n_joints)
         self.lag = self.cfg.rotors.time_constant > 0.0
         self.dt = m.opt.timestep
         self._c_lin = self.cfg.drag.linear
         root = m.joint("root")
         self._q0 = int(root.qposadr[0])
         self._v0 = int(root.dofadr[0])
-        self._qj = np.array([m.joint("joint1").qposadr[0], m.joint("joint2").qposadr[0]])
-        self._vj = np.array([m.joint("joint1").dofadr[0], m.joint("joint2").dofadr[0]])
+        names = [f"joint{k + 1}" for k in range(self.n_joints)]
+        self._qj = np.array([m.joint(k).qposadr[0] for k in names], dtype=int)
+        self._vj = np.array([m.joint(k).dofadr[0] for k in names], dtype=int)
         self._vehicle_dofs = np.r_[np.arange(self._v0, self._v0 + 6), self._vj]
         m.dof_damping[self._v0 : self._v0 + 3] = self.cfg.drag.linear
         m.dof_damping[self._v0 + 3 : self._v0 + 6] = self.cfg.drag.angular
@@ -92,11 +97,11 @@ class MujocoPlant:
         q0, v0 = self._q0, self._v0
         d.qpos[q0 : q0 + 3] = x[L.X_P : L.X_P + 3]
         d.qpos[q0 + 3 : q0 + 7] = x[L.X_Q : L.X_Q + 4]
-        d.qpos[self._qj] = x[L.X_TH : L.X_TH + 2]
+        d.qpos[self._qj] = x[L.X_TH : L.X_TH + self.n_joints]
         d.qvel[v0 : v0 + 3] = x[L.X_V : L.X_V + 3]
         d.qvel[v0 + 3 : v0 + 6] = x[L.X_W : L.X_W + 3]
-        d.qvel[self._vj] = x[L.X_THD : L.X_THD + 2]
-        f = x[L.X_F : L.X_F + self.n_rotors]
+        d.qvel[self._vj] = x[self._x_thd : self._x_thd + self.n_joints]
+        f = x[self._x_f : self._x_f + self.n_rotors]
         if self.lag:
             d.act[: self.n_rotors] = f
         self._f_last[:] = f
@@ -110,11 +115,11 @@ class MujocoPlant:
         q0, v0 = self._q0, self._v0
         x[L.X_P : L.X_P + 3] = d.qpos[q0 : q0 + 3]
         x[L.X_Q : L.X_Q + 4] = d.qpos[q0 + 3 : q0 + 7]
-        x[L.X_TH : L.X_TH + 2] = d.qpos[self._qj]
+        x[L.X_TH : L.X_TH + self.n_joints] = d.qpos[self._qj]
         x[L.X_V : L.X_V + 3] = d.qvel[v0 : v0 + 3]
         x[L.X_W : L.X_W + 3] = d.qvel[v0 + 3 : v0 + 6]
-        x[L.X_THD : L.X_THD + 2] = d.qvel[self._vj]
-        x[L.X_F : L.X_F + self.n_rotors] = d.act[: self.n_rotors] if self.lag else self._f_last
+        x[self._x_thd : self._x_thd + self.n_joints] = d.qvel[self._vj]
+        x[self._x_f : self._x_f + self.n_rotors] = d.act[: self.n_rotors] if self.lag else self._f_last
         return x
 
     @property
@@ -127,7 +132,7 @@ class MujocoPlant:
         d = self.data
         n = self.n_rotors
         d.ctrl[:n] = f_cmd
-        d.ctrl[n : n + 2] = tau_j
+        d.ctrl[n : n + self.n_joints] = tau_j
         v0 = self._v0
         qf = d.qfrc_applied
         if dist is None:
@@ -158,9 +163,9 @@ class MujocoPlant:
         out[L.X_V : L.X_V + 3] = d.qacc[v0 : v0 + 3]
         out[L.X_Q : L.X_Q + 4] = quat_derivative(x[L.X_Q : L.X_Q + 4], x[L.X_W : L.X_W + 3])
         out[L.X_W : L.X_W + 3] = d.qacc[v0 + 3 : v0 + 6]
-        out[L.X_TH : L.X_TH + 2] = x[L.X_THD : L.X_THD + 2]
-        out[L.X_THD : L.X_THD + 2] = d.qacc[self._vj]
-        out[L.X_F : L.X_F + self.n_rotors] = d.act_dot[: self.n_rotors] if self.lag else 0.0
+        out[L.X_TH : L.X_TH + self.n_joints] = x[self._x_thd : self._x_thd + self.n_joints]
+        out[self._x_thd : self._x_thd + self.n_joints] = d.qacc[self._vj]
+        out[self._x_f : self._x_f + self.n_rotors] = d.act_dot[: self.n_rotors] if self.lag else 0.0
         return out
 
     def generalized(self, x, f, tau_j, dist=None) -> tuple[np.ndarray, np.ndarray]:
@@ -183,12 +188,12 @@ class MujocoPlant:
         M_mj = full[np.ix_(idx, idx)]
         F_mj = d.qfrc_smooth[idx]
         R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
-        T = np.eye(8)
+        T = np.eye(6 + self.n_joints)
         T[0:3, 0:3] = R
         M = T.T @ M_mj @ T
         w = x[L.X_W : L.X_W + 3]
         u = R.T @ x[L.X_V : L.X_V + 3]
-        s = np.zeros(8)
+        s = np.zeros(6 + self.n_joints)
         s[0:3] = np.cross(w, u)
         return M, T.T @ F_mj - M @ s
 

@@ -28,26 +28,13 @@ that vehicle.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from aeromanip.vehicle.spec import ArmSpec, JointSpec, VehicleSpec
+from aeromanip.vehicle.urdf import rpy_matrix
 
 INERTIA_EPS = 1e-9  # kg m^2, smallest principal link inertia handed to MuJoCo
-
-
-def rpy_matrix(rpy) -> np.ndarray:
-    """URDF's fixed-axis roll-pitch-yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (frame to parent)."""
-    r, p, y = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 def matrix_quat(R: np.ndarray) -> np.ndarray:
