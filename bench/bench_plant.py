@@ -70,7 +70,9 @@ def main() -> None:
     nj, nr = L.n_joints(par), int(par[L.P_N_ROT])
     x0[L.X_W : L.X_W + 3] = [0.05, -0.03, 0.02]  # slow tumble so no branch is trivially constant
     f_cmd = x0[L.x_rotor(nj) : L.x_rotor(nj) + nr].copy() * 1.01
-    tau_j = 0.3 * np.cos(np.arange(nj))  # arm accelerating: J(theta) and J_dot change every step
+    # the paper arm accelerating under constant torques (J(theta) and J_dot change every step); a
+    # longer chain swings freely under gravity instead (constant torques spin it up to overflow)
+    tau_j = np.array([0.3, -0.2]) if nj == 2 else np.zeros(nj)
     dist = np.zeros(N_DIST)
     kbuf = make_rk4_buffer(x0.size)
     dt = 1e-3
