@@ -50,6 +50,11 @@ from aeromanip.sim.rng import normal, normal_pair
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
 MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controller state
 
+# loops a caller runs instead of the built-in ones (bits of ``ext`` in :func:`tick_controllers`)
+EXT_POSITION = 1  # q_d^o and the collective thrust f_tot, held in the controller state
+EXT_ATTITUDE = 2  # the rotor thrust commands (work's f_cmd), after the caller's own allocation
+EXT_ARM = 4  # the joint torques (work's tau_j)
+
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_TILT = 2
@@ -321,6 +326,146 @@ def start(x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics: np.ndarray, 
     work[W_MIN_COS_TILT] = 2.0  # smallest cos(tilt) so far: above any cosine
 
 
+@kernel
+def tick_events(k: int, x: np.ndarray, par: np.ndarray, mpar: np.ndarray, sv: np.ndarray, metrics: np.ndarray) -> bool:
+    """The gripper at step ``k``, checked on the true state: the end-effector distance metrics
+    and, the first time the end effector is within the tolerance inside the grasp window, the
+    grasp (the load joins ``par``, and ``mpar`` if the controller knows it). Returns True at
+    the step the gripper closes."""
+    if sv[SV_OBJECT_ON] == 0.0:
+        return False
+    reach_end_step = int(sv[SV_REACH_STEP])
+    grasp_last_step = int(sv[SV_GRASP_LAST_STEP])
+    ee = end_effector_world(x, par)
+    dx, dy, dz = ee[0] - sv[SV_OBJECT], ee[1] - sv[SV_OBJECT + 1], ee[2] - sv[SV_OBJECT + 2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    metrics[M_MIN_EE_DIST] = min(metrics[M_MIN_EE_DIST], d)
+    if k == reach_end_step:
+        metrics[M_EE_ERROR] = d
+    if metrics[M_GRASPED] == 0.0 and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
+        metrics[M_GRASPED] = 1.0
+        metrics[M_GRASP_TIME] = k * sv[SV_DT]
+        par[P_M_LOAD] = sv[SV_M_LOAD]
+        if sv[SV_KNOWS_LOAD] != 0.0:
+            mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
+        return True
+    return False
+
+
+@kernel
+def control_periods(k: int, sv: np.ndarray, cpar: np.ndarray) -> tuple[bool, bool]:
+    """Whether the position loop and the attitude loop (attitude law, allocation, arm) run at
+    step ``k`` (each every round(period / dt) steps; the position loop only in position mode)."""
+    dt = sv[SV_DT]
+    n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
+    n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
+    return int(sv[SV_MODE]) == MODE_POSITION and k % n_pos == 0, k % n_att == 0
+
+
+@kernel
+def tick_controllers(
+    k: int,
+    x: np.ndarray,
+    mpar: np.ndarray,
+    cpar: np.ndarray,
+    cst: np.ndarray,
+    sv: np.ndarray,
+    ref_t: np.ndarray,
+    ref_wp: np.ndarray,
+    arm_t: np.ndarray,
+    arm_wp: np.ndarray,
+    metrics: np.ndarray,
+    work: np.ndarray,
+    n: int,
+    nj: int,
+    ext: int,
+) -> None:
+    """The built-in controllers at step ``k`` at their rates, on the measurement: the position
+    loop (reference, thrust and q_d^o), then the arm and the attitude law with the allocation;
+    their commands (``work``'s f_cmd, tau_j, wrench, alloc_flags) are held in between.
+
+    ``ext``: the loops a caller runs instead (``EXT_*`` bits, 0 for none): with EXT_POSITION
+    the caller holds q_d^o and f_tot in ``cst`` (the position reference is still evaluated,
+    for the metrics); with EXT_ATTITUDE the rotor commands in ``work``; with EXT_ARM the joint
+    torques in ``work``."""
+    t = k * sv[SV_DT]
+    pos_due, att_due = control_periods(k, sv, cpar)
+    ref = work[W_REF : W_REF + N_REF]
+    wrench = work[W_WRENCH : W_WRENCH + N_WRENCH]
+    tau_j = work[W_TAU_J : W_TAU_J + nj]
+    f_cmd = work[W_F_CMD : W_F_CMD + n]
+    tmp = work[W_TMP : W_TMP + N_TMP]
+    y = work[W_Y : W_Y + x.shape[0]]
+    if att_due or pos_due:
+        measure(x, y, sv, k, nj)
+    if pos_due:
+        position_reference(t, ref_t, ref_wp, ref)
+        if ext & EXT_POSITION == 0:
+            position_update(y, ref, mpar, cpar, cst)
+    if att_due:
+        if ext & EXT_ARM == 0:
+            arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
+        if ext & EXT_ATTITUDE == 0:
+            flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
+            record_command(flags, metrics, work, n)
+
+
+@kernel
+def record_command(flags: float, metrics: np.ndarray, work: np.ndarray, n: int) -> None:
+    """Book a new command of the attitude loop: its allocation flags, the count of attitude
+    updates and of saturated ones, the largest commanded thrust."""
+    work[W_ALLOC_FLAGS] = flags
+    metrics[M_N_ATT] += 1.0
+    if flags != 0:
+        metrics[M_N_SAT] += 1.0
+    for i in range(n):
+        metrics[M_MAX_THRUST] = max(metrics[M_MAX_THRUST], work[W_F_CMD + i])
+
+
+@kernel
+def tick_record(
+    k: int,
+    x: np.ndarray,
+    par: np.ndarray,
+    cpar: np.ndarray,
+    cst: np.ndarray,
+    sv: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    metrics: np.ndarray,
+    work: np.ndarray,
+    n: int,
+    nj: int,
+) -> None:
+    """Metrics on the true state at step ``k`` (actual thrust, tilt, position error against the
+    reference in ``work``) and, every ``log_every`` steps, the log row."""
+    t = k * sv[SV_DT]
+    ref = work[W_REF : W_REF + N_REF]
+    xf = X_TH + 2 * nj
+    for i in range(n):
+        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[xf + i])
+    # the largest tilt is the smallest cos(tilt): the arccosine only when a new extreme comes
+    c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
+    if c_tilt < work[W_MIN_COS_TILT]:
+        work[W_MIN_COS_TILT] = c_tilt
+        metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
+    if int(sv[SV_MODE]) == MODE_POSITION:
+        e2 = (
+            (x[X_P] - ref[R_POSITION]) ** 2
+            + (x[X_P + 1] - ref[R_POSITION + 1]) ** 2
+            + (x[X_P + 2] - ref[R_POSITION + 2]) ** 2
+        )
+        metrics[M_SUM_SQ_POS_ERR] += e2
+        metrics[M_N_POS_ERR] += 1.0
+        metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
+    log_every = int(sv[SV_LOG_EVERY])
+    if log.shape[0] > 0 and k % log_every == 0:
+        _write_log_row(
+            log[k // log_every], t, x, work[W_F_CMD : W_F_CMD + n], work[W_TAU_J : W_TAU_J + nj], cst, cpar, ref,
+            work[W_ALLOC_FLAGS], par, dist, n, nj, metrics[M_GRASPED] != 0.0,
+        )
+
+
 @block
 def tick_control(
     k: int,
@@ -339,80 +484,16 @@ def tick_control(
     metrics: np.ndarray,
     work: np.ndarray,
 ) -> bool:
-    """Everything at step ``k`` before the plant advances: the grasp event, the controllers at
-    their rates on the measurement, the metrics and the log row. Returns True at the step the
-    gripper closes (a plant outside numba, like MuJoCo, then attaches the load itself)."""
+    """Everything at step ``k`` before the plant advances: :func:`tick_events` (the grasp),
+    :func:`tick_controllers` (the built-in laws at their rates, on the measurement) and
+    :func:`tick_record` (metrics and the log row). Returns True at the step the gripper closes
+    (a plant outside numba, like MuJoCo, then attaches the load itself). A controller of one's
+    own replaces only the middle part."""
     n = int(par[P_N_ROT])
     nj = n_joints(par)
-    nx = x.shape[0]
-    dt = sv[SV_DT]
-    t = k * dt
-    mode = int(sv[SV_MODE])
-    n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
-    n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
-    ref = work[W_REF : W_REF + N_REF]
-    wrench = work[W_WRENCH : W_WRENCH + N_WRENCH]
-    tau_j = work[W_TAU_J : W_TAU_J + nj]
-    f_cmd = work[W_F_CMD : W_F_CMD + n]
-    tmp = work[W_TMP : W_TMP + N_TMP]
-    y = work[W_Y : W_Y + nx]
-    grasp_now = False
-    # events: the gripper, checked on the state at this instant
-    if sv[SV_OBJECT_ON] != 0.0:
-        reach_end_step = int(sv[SV_REACH_STEP])
-        grasp_last_step = int(sv[SV_GRASP_LAST_STEP])
-        ee = end_effector_world(x, par)
-        dx, dy, dz = ee[0] - sv[SV_OBJECT], ee[1] - sv[SV_OBJECT + 1], ee[2] - sv[SV_OBJECT + 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        metrics[M_MIN_EE_DIST] = min(metrics[M_MIN_EE_DIST], d)
-        if k == reach_end_step:
-            metrics[M_EE_ERROR] = d
-        if metrics[M_GRASPED] == 0.0 and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
-            grasp_now = True
-            metrics[M_GRASPED] = 1.0
-            metrics[M_GRASP_TIME] = t
-            par[P_M_LOAD] = sv[SV_M_LOAD]
-            if sv[SV_KNOWS_LOAD] != 0.0:
-                mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
-    # controllers at their rates, on the measurement
-    if k % n_att == 0 or (mode == MODE_POSITION and k % n_pos == 0):
-        measure(x, y, sv, k, nj)
-    if mode == MODE_POSITION and k % n_pos == 0:
-        position_reference(t, ref_t, ref_wp, ref)
-        position_update(y, ref, mpar, cpar, cst)
-    if k % n_att == 0:
-        arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
-        flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
-        work[W_ALLOC_FLAGS] = flags
-        metrics[M_N_ATT] += 1.0
-        if flags != 0:
-            metrics[M_N_SAT] += 1.0
-        for i in range(n):
-            metrics[M_MAX_THRUST] = max(metrics[M_MAX_THRUST], f_cmd[i])
-    # metrics and log on the true state
-    xf = X_TH + 2 * nj
-    for i in range(n):
-        metrics[M_MAX_THRUST_ACT] = max(metrics[M_MAX_THRUST_ACT], x[xf + i])
-    # the largest tilt is the smallest cos(tilt): the arccosine only when a new extreme comes
-    c_tilt = 1.0 - 2.0 * (x[X_Q + 1] * x[X_Q + 1] + x[X_Q + 2] * x[X_Q + 2])
-    if c_tilt < work[W_MIN_COS_TILT]:
-        work[W_MIN_COS_TILT] = c_tilt
-        metrics[M_MAX_TILT] = max(metrics[M_MAX_TILT], tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])))
-    if mode == MODE_POSITION:
-        e2 = (
-            (x[X_P] - ref[R_POSITION]) ** 2
-            + (x[X_P + 1] - ref[R_POSITION + 1]) ** 2
-            + (x[X_P + 2] - ref[R_POSITION + 2]) ** 2
-        )
-        metrics[M_SUM_SQ_POS_ERR] += e2
-        metrics[M_N_POS_ERR] += 1.0
-        metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
-    log_every = int(sv[SV_LOG_EVERY])
-    if log.shape[0] > 0 and k % log_every == 0:
-        _write_log_row(
-            log[k // log_every], t, x, f_cmd, tau_j, cst, cpar, ref, work[W_ALLOC_FLAGS], par, dist, n, nj,
-            metrics[M_GRASPED] != 0.0,
-        )
+    grasp_now = tick_events(k, x, par, mpar, sv, metrics)
+    tick_controllers(k, x, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, n, nj, 0)
+    tick_record(k, x, par, cpar, cst, sv, dist, log, metrics, work, n, nj)
     return grasp_now
 
 
