@@ -22,6 +22,7 @@ fixed fields first.
 from __future__ import annotations
 
 import ast
+import builtins
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
@@ -141,11 +142,11 @@ class Layout:
         """Length of the whole array."""
         return sum(self.width(f.name, **sizes) for f in self.fields)
 
-    def slice(self, name: str, **sizes: int) -> slice:
+    def slice(self, name: str, **sizes: int) -> builtins.slice:  # the builtin: this method shadows it here
         o = self.offset(name, **sizes)
         return slice(o, o + self.width(name, **sizes))
 
-    def slices(self, **sizes: int) -> dict[str, slice]:
+    def slices(self, **sizes: int) -> dict[str, builtins.slice]:
         """Every field's slice, in order."""
         return {f.name: self.slice(f.name, **sizes) for f in self.fields}
 
@@ -205,6 +206,11 @@ class Layout:
 
 class View(Mapping):
     """Named fields of one array in a layout (from :meth:`Layout.view`)."""
+
+    # declared so that a type checker does not take them for fields (``__getattr__`` returns those)
+    _layout: Layout
+    _array: np.ndarray
+    _slices: dict[str, slice]
 
     def __init__(self, layout: Layout, array: np.ndarray, slices: dict[str, slice]):
         if array.shape[-1] != sum(s.stop - s.start for s in slices.values()):

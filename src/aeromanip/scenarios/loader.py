@@ -121,7 +121,7 @@ def validate_scenario(sc: Scenario) -> None:
     if (a.times is None) != (a.theta_deg is None):
         given, missing = ("times", "theta_deg") if a.theta_deg is None else ("theta_deg", "times")
         raise ConfigError(f"scenario.arm.{missing}: missing (needed with scenario.arm.{given})")
-    if a.times is not None:
+    if a.times is not None and a.theta_deg is not None:  # both or neither (checked above)
         _increasing("scenario.arm.times", a.times)
         if len(a.theta_deg) != len(a.times):
             raise ConfigError(f"scenario.arm.theta_deg: {len(a.theta_deg)} entries for {len(a.times)} times")
@@ -203,7 +203,7 @@ def plan(sc: Scenario, cfg: Config, vehicle: str | None = None) -> Plan:
     ref_t = np.array(r.times, dtype=float)
     ref_wp = np.column_stack([np.array(r.position, dtype=float), np.radians(r.yaw_deg)])
     n = len(cfg.initial.theta_deg)
-    if sc.arm.times is None:
+    if sc.arm.times is None or sc.arm.theta_deg is None:  # both or neither (validate_scenario)
         arm_t = [0.0]
         arm_wp = [list(np.radians(cfg.initial.theta_deg))]
     else:
@@ -212,7 +212,8 @@ def plan(sc: Scenario, cfg: Config, vehicle: str | None = None) -> Plan:
     obj = np.array(sc.object.position, dtype=float) if sc.object.enabled else None
     reach_end = math.inf
     theta_reach = None
-    if sc.arm.reach_start is not None and obj is not None:
+    if sc.arm.reach_start is not None and sc.arm.reach_duration is not None and obj is not None:
+        # (validate_scenario refuses a reach_start without a reach_duration)
         reach_end = sc.arm.reach_start + sc.arm.reach_duration
         ref = _reference_at(reach_end, ref_t, ref_wp)  # where the reference is when the reach ends
         p_hover, yaw = ref[:3], ref[9]
