@@ -23,16 +23,20 @@ from pathlib import Path
 
 from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
-from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, write_run_files
+from aeromanip.io.results import MARKER, atomic_folder, write_run_files
 from aeromanip.runner import resolve, run_scenario
 from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.vehicle.catalog import choose_vehicle
 from aeromanip.viz.animate import animate
-from aeromanip.viz.figures import scenario_figures
+from aeromanip.viz.figures import load_run, scenario_figures
 
 SCENARIOS = ("arm-sweep", "grab")
 CONTROLLERS = ("pd", "backstepping")
 PAPER = {("grab", "backstepping"): "about 1 cm, grasps", ("grab", "pd"): "about 18 cm, misses"}
+
+
+def _to_stderr(line: str) -> None:
+    sys.stderr.write(line + "\n")
 
 
 def _cm(v: float | None) -> str:
@@ -75,7 +79,7 @@ def load_collection(folder: Path) -> dict[str, dict[str, dict]]:
     for d in sorted(runs_dir.iterdir()):
         if (d / MARKER).exists():
             meta = json.loads((d / MARKER).read_text())
-            out.setdefault(meta["scenario"], {})[meta["controller"]] = load_timeseries(d)
+            out.setdefault(meta["scenario"], {})[meta["controller"]] = load_run(d)
     return out
 
 
@@ -98,7 +102,7 @@ def reproduce(
     overrides: Sequence[str] = (),
     seed: int | None = None,
     with_animation: bool = True,
-    progress: Callable[[str], None] = lambda s: sys.stderr.write(s + "\n"),
+    progress: Callable[[str], None] = _to_stderr,
     plant: str = "paper",
     vehicle: str | None = None,
 ) -> dict:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from aeromanip.cli import add_vehicle_argument
 from aeromanip.config.loader import ConfigError
-from aeromanip.io.results import MARKER, load_timeseries
+from aeromanip.io.results import MARKER
 from aeromanip.reproduce import draw_collection, reproduce, summary_table
 
 
@@ -77,7 +77,9 @@ def _single(folder: Path) -> tuple[dict, dict]:
         scenario, controller = meta["scenario"], meta["controller"]
     except (ValueError, KeyError, TypeError):
         raise ConfigError(f"result '{folder}': {MARKER} is not an aeromanip run's (no scenario/controller)") from None
-    return {"scenario": scenario, "controller": controller}, {controller: load_timeseries(folder)}
+    from aeromanip.viz.figures import load_run  # the time series and the scenario, for the event marks
+
+    return {"scenario": scenario, "controller": controller}, {controller: load_run(folder)}
 
 
 def _check(folder: Path) -> None:

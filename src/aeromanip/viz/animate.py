@@ -14,15 +14,13 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from aeromanip.analysis.derived import arm_points  # noqa: E402
-from aeromanip.viz.figures import LABEL, ORDER  # noqa: E402
+from aeromanip.analysis.derived import arm_points
+from aeromanip.viz.figures import LABEL, ORDER
 
 
 def _quat_to_R(q: np.ndarray) -> np.ndarray:
@@ -76,15 +74,19 @@ def animate(
     dt_log = float(t[1] - t[0]) if len(t) > 1 else 0.01
     step = max(1, int(round(speed / (fps * dt_log))))
     frames = list(range(0, len(t), step))[:max_frames]
-    fig, axes = plt.subplots(1, len(ctrls), figsize=(5.0 * len(ctrls), 4.4), squeeze=False)
+    # an Agg canvas of its own (blitting needs one), leaving the session's pyplot backend alone
+    fig = Figure(figsize=(5.0 * len(ctrls), 4.4))
+    canvas = FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(ctrls), squeeze=False)
+    # the same ranges in every panel, so that the vehicles' motions compare at a glance
+    ys = np.concatenate([np.concatenate([runs[c]["position"][:, 1], runs[c]["end_effector"][:, 1]]) for c in ctrls])
+    zs = np.concatenate([np.concatenate([runs[c]["position"][:, 2], runs[c]["end_effector"][:, 2]]) for c in ctrls])
+    pad = d + 0.15
     artists = []
     for j, c in enumerate(ctrls):
         ts = runs[c]
         ax = axes[0, j]
         ax.set_title(f"({chr(97 + j)}) {LABEL.get(c, c)}")
-        ys = np.concatenate([ts["position"][:, 1], ts["end_effector"][:, 1]])
-        zs = np.concatenate([ts["position"][:, 2], ts["end_effector"][:, 2]])
-        pad = d + 0.15
         ax.set_xlim(ys.min() - pad, ys.max() + pad)
         ax.set_ylim(min(zs.min(), 0.0) - 0.1, zs.max() + 0.3)
         ax.set_aspect("equal")
@@ -105,7 +107,6 @@ def animate(
     fig.tight_layout()
     # draw the static parts (axes, ticks, grid) once; each frame restores them and draws only the
     # moving artists (blitting): about 5 ms a frame instead of 150 ms for a full redraw
-    canvas = fig.canvas
     fig.set_dpi(dpi)
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
@@ -125,7 +126,6 @@ def animate(
             for a in (path, body, links, objm, text):
                 a.axes.draw_artist(a)
         images.append(np.asarray(canvas.buffer_rgba())[:, :, :3].copy())
-    plt.close(fig)
     return write_frames(images, Path(out), fps)
 
 
