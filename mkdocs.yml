@@ -20,6 +20,7 @@ nav:
   - Command line: cli.md
   - Python API: api.md
   - Campaigns and clusters: campaigns.md
+  - Notebooks: notebooks.md
   - Performance: performance.md
 
 # the hook fills generated sections (CLI help, dataset tables) when the site is built
