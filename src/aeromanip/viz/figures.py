@@ -246,9 +246,11 @@ def fig5_end_effector(runs: Runs, out: str | Path | None = None) -> Figure:
     return fig
 
 
-def fig6_attitude(runs: Runs, out: str | Path | None = None, name: str = "fig6_attitude") -> Figure:
-    """Fig. 6: roll, pitch, yaw (deg), with the scenario's events."""
-    fig, axes, ctrls = _panels(runs, "Fig. 6 - attitude (Euler angles for display)")
+def fig6_attitude(runs: Runs, out: str | Path | None = None, name: str = "fig6_attitude",
+                  title: str = "Fig. 6 - attitude (Euler angles for display)") -> Figure:
+    """Fig. 6: roll, pitch, yaw (deg), with the scenario's events (``title`` for the same plot
+    of a scenario that is not the paper's Fig. 6, such as the arm sweep)."""
+    fig, axes, ctrls = _panels(runs, title)
     for j, c in enumerate(ctrls):
         ts = runs[c]
         ax = axes[0, j]
@@ -341,7 +343,7 @@ def scenario_figures(scenario: str, runs: Runs, out: str | Path) -> list[Path]:
     figs: list[tuple[Figure, str]] = []
     if scenario == "arm-sweep":
         figs.append((fig4_inertia(runs), "fig4_inertia"))
-        figs.append((fig6_attitude(runs), f"{scenario}_attitude"))
+        figs.append((fig6_attitude(runs, title="attitude while the arm sweeps (Euler angles)"), f"{scenario}_attitude"))
     if any(r.get("attrs", {}).get("object_position_m") is not None for r in runs.values()):
         figs.append((fig5_end_effector(runs), "fig5_end_effector"))
     if scenario != "arm-sweep":
