@@ -48,8 +48,5 @@ figures.fig6_attitude(runs)
 figures.fig7_position(runs)
 
 # %% [markdown]
-# The same figures as files (PNG and SVG), as `aeromanip reproduce` writes them:
-
-# %%
-paths = figures.scenario_figures("grab", runs, out / "figures")
-sorted(p.name for p in paths)
+# `figures.scenario_figures("grab", runs, folder)` writes these (and the rotor and joint
+# plots) as PNG and SVG files, as `aeromanip reproduce` and `aeromanip plot` do.
