@@ -93,7 +93,7 @@ def test_accelerations_match_mujoco(config, lag, load):
         full_derivative(x, f, tau, dist, par, dx, ws)
         np.testing.assert_array_equal(dx_mj[L.X_P : L.X_P + 3], dx[L.X_P : L.X_P + 3])
         np.testing.assert_allclose(dx_mj[L.X_Q : L.X_Q + 4], dx[L.X_Q : L.X_Q + 4], rtol=0, atol=1e-15)
-        for k, v in C.block_errors(dx_mj, dx).items():
+        for k, v in C.block_errors(dx_mj, dx, pl.n_joints).items():
             worst[k] = max(worst[k], v)
     print(f"\n(a) {config} lag={lag} load={load}: max relative error {fmt(worst)}")
     assert max(worst.values()) < 1e-10
@@ -140,7 +140,7 @@ def test_open_loop_trajectories_agree_to_integration_accuracy(config, lag, load)
     on the joints. Both are fourth-order RK4 with identical inputs, so the gap is the
     difference of two O(dt^4) global errors."""
     out, _ = runs(config, lag, load)
-    gaps = {dt: C.max_difference(*out[dt]) for dt in DTS}
+    gaps = {dt: C.max_difference(*out[dt], 2) for dt in DTS}
     traj = out[DTS[1]][1]
     turn = np.degrees(max(C.attitude_angle(traj[0, L.X_Q : L.X_Q + 4], r[L.X_Q : L.X_Q + 4]) for r in traj))
     thd = L.x_thd(2)
@@ -211,11 +211,11 @@ def model_floor(config: str, lag: float, load: bool, dt: float = 0.0005):
         )
         # a second sample of the round-off: the same physics by today's 2-link closed forms
         C.rk4_step_python(lambda x, f=f, tau=tau: oracle_derivative(x, f, tau, dist, opar, par), xc, dt)
-        for q, v in C.state_difference(xa, xb).items():
+        for q, v in C.state_difference(xa, xb, 2).items():
             whole[q] = max(whole[q], v)
             if (k + 1) * dt <= 1.0 + 1e-12:
                 first[q] = max(first[q], v)
-        for q, v in C.state_difference(xb, xc).items():
+        for q, v in C.state_difference(xb, xc, 2).items():
             floor_whole[q] = max(floor_whole[q], v)
     return first, whole, {q: max(whole[q], floor_whole[q]) for q in whole}
 
@@ -245,7 +245,7 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
     within and across the stages). From 1 ms to 0.5 ms each quantity either shrinks ~16x again
     or has reached the round-off floor of :func:`model_floor`."""
     out, ref = runs(config, lag, load)
-    gaps = {dt: C.max_difference(*out[dt]) for dt in DTS}
+    gaps = {dt: C.max_difference(*out[dt], 2) for dt in DTS}
     keys = ("p", "v", "att", "w", "th", "thd")
     ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in keys}
     ratio_fine = {k: gaps[0.001][k] / gaps[0.0005][k] for k in keys}
@@ -253,7 +253,7 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
     for dt in DTS:
         mj, us = out[dt]
         assert mj.shape == ref.shape  # both sampled every 10 ms
-        own[dt] = (C.max_difference(mj, ref), C.max_difference(us, ref))
+        own[dt] = (C.max_difference(mj, ref, 2), C.max_difference(us, ref, 2))
     own_ratio_mj = {k: own[0.002][0][k] / own[0.001][0][k] for k in keys}
     own_ratio_us = {k: own[0.002][1][k] / own[0.001][1][k] for k in keys}
     _, _, floor = model_floor(config, lag, load)
@@ -409,3 +409,187 @@ def test_paper_plant_attitude_gap_grows_in_open_loop():
     assert gaps[1] > 1.0  # 0.2 s into the move
     assert gaps[5] > 10.0  # at the end of the move
     assert all(b > a for a, b in zip(gaps, gaps[1:], strict=False))
+
+
+# ---------------------------------------------------------------- (d) every shipped vehicle
+# The MuJoCo plant builds every vehicle with MjSpec (mujoco/vehicle_model.py): n joints, rotors
+# along any direction with either spin, the shipped rotor lags, the load riding at the gripper.
+# The paper vehicle is the "paper" config above; here are the others, each as its file has it.
+
+VEHICLES = ("quad", "quad-hook", "hexa-3dof", "hexa-tilted", "octo-6dof")
+# open-loop duration: the paper's 3 s, except octo-6dof. Its 6-DoF arm on a tumbling base turns
+# its light wrist joints over at ~100 rad/s within 1 s (driven by the heavy links, whatever the
+# wrist's own torque), so round-off amplified by the chaotic arm reaches ~1e-10 rad/s in 1 s;
+# over 3 s it would hide the integration error of every dt we can afford.
+VEHICLE_DURATION = {"quad": 3.0, "quad-hook": 3.0, "hexa-3dof": 3.0, "hexa-tilted": 3.0, "octo-6dof": 1.0}
+
+
+@cache
+def vehicle_plant(name: str, dt: float | None = None) -> MujocoPlant:
+    """The shipped vehicle ``name`` on MuJoCo (at its own dt, or ``dt``), the load at the gripper."""
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    cfg = load_vehicle_config(name, overrides=[f"simulation.dt={dt}"] if dt else ())
+    return MujocoPlant(cfg, load_attached=cfg.load.mass > 0.0)
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_every_vehicle_plant_accelerations_match_mujoco(name):
+    """The MuJoCo *plant* (drag as damping, disturbance and wind as applied forces, the rotor lag
+    as actuator filters, thrust and torque saturation) against our full plant at 200 random
+    states and inputs: every derivative block to 1e-10 relative, as the paper vehicle's (a)."""
+    pl = vehicle_plant(name)
+    par = pl.par
+    assert pl.n_joints == pl.vehicle.n_joints and pl.nx == L.state_size(pl.n_rotors, pl.n_joints)
+    rng = np.random.default_rng(23)
+    ws = np.zeros(WS_FULL)
+    dx = np.zeros(pl.nx)
+    worst = dict.fromkeys(("v_dot", "omega_dot", "theta_ddot", "f_dot"), 0.0)
+    for _ in range(200):
+        x = C.random_state(rng, par)
+        f, tau, dist = C.random_inputs(rng, par)
+        dx_mj = pl.accelerations(x, f, tau, dist)
+        full_derivative(x, f, tau, dist, par, dx, ws)
+        for k, v in C.block_errors(dx_mj, dx, pl.n_joints).items():
+            worst[k] = max(worst[k], v)
+    print(f"\n(d) {name}: max relative error {fmt(worst)}")
+    assert max(worst.values()) < 1e-10
+    assert np.abs(dx[L.x_rotor(pl.n_joints) :]).max() > 1.0  # the rotor lag acts (all shipped rotors lag)
+
+
+@cache
+def vehicle_runs(name: str):
+    """As :func:`runs` for a shipped vehicle over its ``VEHICLE_DURATION``."""
+    duration = VEHICLE_DURATION[name]
+    out = {}
+    for dt in DTS:
+        pl = vehicle_plant(name, dt)
+        x0 = C.tumbling_initial_state(pl.par)
+        every = int(round(0.01 / dt))
+        out[dt] = C.open_loop_run(pl, PLANT_FULL, x0, C.fast_arm_inputs(pl.par), C.constant_dist(), duration, every)
+    pl = vehicle_plant(name, DTS[0])
+    ref = C.our_run(PLANT_FULL, pl.par, C.tumbling_initial_state(pl.par), C.fast_arm_inputs(pl.par),
+                    C.constant_dist(), 0.000125, duration, every=80)
+    return out, ref
+
+
+@cache
+def vehicle_floor(name: str, dt: float = 0.0005):
+    """As :func:`model_floor` for a shipped vehicle: the same RK4 scheme around MuJoCo's and our
+    derivative (largest gap over the first 0.5 s and over the run), and the round-off floor as the
+    largest of two samples of amplified round-off, MuJoCo's derivative against ours and ours
+    against ours started one ulp away in every state component (no closed forms exist for these
+    vehicles; a one-ulp start is the size of the round-off the two derivatives differ by), and of
+    the integrators' own accumulated rounding (below)."""
+    pl = vehicle_plant(name, dt)
+    par, nj = pl.par, pl.n_joints
+    x0 = C.tumbling_initial_state(par)
+    inputs = C.fast_arm_inputs(par)
+    dist = C.constant_dist()
+    xa, xb = x0.copy(), x0.copy()
+    xc = np.nextafter(x0, np.inf)
+    first = dict.fromkeys(C.QUANTITIES, 0.0)
+    whole = dict.fromkeys(C.QUANTITIES, 0.0)
+    kicked = dict.fromkeys(C.QUANTITIES, 0.0)
+    n = int(round(VEHICLE_DURATION[name] / dt))
+    for k in range(n):
+        f, tau = inputs(k * dt)
+        C.rk4_step_python(lambda x, f=f, tau=tau: pl.accelerations(x, f, tau, dist), xa, dt)
+        for xs in (xb, xc):
+            C.rk4_step_python(
+                lambda x, f=f, tau=tau: C.normalized_derivative(full_derivative, x, f, tau, dist, par), xs, dt
+            )
+        for q, v in C.state_difference(xa, xb, nj).items():
+            whole[q] = max(whole[q], v)
+            if (k + 1) * dt <= 0.5 + 1e-12:
+                first[q] = max(first[q], v)
+        for q, v in C.state_difference(xb, xc, nj).items():
+            kicked[q] = max(kicked[q], v)
+    # a third bound: each of the n steps of an integrator rounds every quantity by a few ulps, so
+    # two RK4 implementations drift apart by up to ~n eps |q| even where nothing amplifies it (a
+    # bare quadrotor's body rate obeys the same decoupled ODE in both, and they agree to that)
+    mags = _magnitudes(vehicle_runs(name)[1], nj)
+    drift = {q: n * np.finfo(float).eps * mags[q] for q in whole}
+    return first, whole, {q: max(whole[q], kicked[q], drift[q]) for q in whole}
+
+
+def _magnitudes(ref: np.ndarray, nj: int) -> dict[str, float]:
+    """Largest size of each quantity of :func:`C.state_difference` along a trajectory."""
+    thd, xf = L.x_thd(nj), L.x_rotor(nj)
+    return {
+        "p": float(np.linalg.norm(ref[:, L.X_P : L.X_P + 3], axis=1).max()),
+        "v": float(np.linalg.norm(ref[:, L.X_V : L.X_V + 3], axis=1).max()),
+        "att": np.pi,
+        "w": float(np.linalg.norm(ref[:, L.X_W : L.X_W + 3], axis=1).max()),
+        "th": float(np.abs(ref[:, L.X_TH : L.X_TH + nj]).max(initial=0.0)),
+        "thd": float(np.abs(ref[:, thd : thd + nj]).max(initial=0.0)),
+        "f": float(np.abs(ref[:, xf:]).max(initial=0.0)),
+    }
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_every_vehicle_same_scheme_on_both_derivatives_agrees_to_round_off(name):
+    """As the paper's: the same RK4 scheme around MuJoCo's forward dynamics and our full plant
+    agree to ~1e-12 over the first 0.5 s and to amplified round-off over the whole run (1e-7),
+    i.e. at every stage state, not only at sampled ones."""
+    first, whole, floor = vehicle_floor(name)
+    print(f"\n(d) same RK4 scheme on both derivatives, {name}, dt 0.5 ms:")
+    print(f"    max gap over 0.5 s: {fmt(first)}")
+    print(f"    max gap over {VEHICLE_DURATION[name]:.0f} s: {fmt(whole)}")
+    print(f"    round-off floor: {fmt(floor)}")
+    assert max(first.values()) < 1e-11
+    assert max(whole.values()) < 1e-7
+
+
+@needs_rkmk
+@pytest.mark.parametrize("name", VEHICLES)
+def test_every_vehicle_open_loop_converges_at_the_rk4_rate(name):
+    """The paper's convergence argument for each shipped vehicle (same start, thrusts, force,
+    torque and wind; joint torques from :func:`C.arm_forcing`: every joint driven at 6-8.5 Hz to
+    ~50 rad/s^2, octo-6dof's to ~10 rad/s^2 with its wrist spinning regardless):
+
+    * at dt = 1 ms MuJoCo's RK4 and ours agree below the paper's bounds (1e-8 m, 1e-8 rad);
+    * halving dt from 2 to 1 ms shrinks the gap ~16x (geometric mean within 12-21, each quantity
+      within 10-26 or at the round-off floor), and each integrator's own error against a 125 us
+      reference ~16x (12-24): integration error of two fourth-order schemes, not model error,
+      which would stay;
+    * from 1 to 0.5 ms each quantity shrinks ~16x again (> 10) or is within 3x the floor;
+    * the gap between the two is far below either's own error (< 1e-3 of it)."""
+    out, ref = vehicle_runs(name)
+    pl = vehicle_plant(name, DTS[0])
+    nj = pl.n_joints
+    gaps = {dt: C.max_difference(*out[dt], nj) for dt in DTS}
+    _, _, floor = vehicle_floor(name)
+    keys = ("p", "v", "att", "w") + (("th", "thd") if nj else ())
+    own = {dt: (C.max_difference(out[dt][0], ref, nj), C.max_difference(out[dt][1], ref, nj)) for dt in DTS}
+    traj = out[DTS[1]][1]
+    thd = L.x_thd(nj)
+    print(
+        f"\n(d) {name} ({nj} joints, forcing {C.arm_forcing(pl.par)}): max |theta_dot|"
+        f" {np.abs(traj[:, thd : thd + nj]).max(initial=0.0):.1f} rad/s,"
+        f" max |omega| {np.linalg.norm(traj[:, L.X_W : L.X_W + 3], axis=1).max():.2f} rad/s"
+    )
+    for dt in DTS:
+        print(f"    dt {dt * 1e3:.1f} ms  MuJoCo vs ours: {fmt(gaps[dt])}")
+        print(f"    dt {dt * 1e3:.1f} ms  own error: MuJoCo {fmt(own[dt][0])}; ours {fmt(own[dt][1])}")
+    print(f"    round-off floor: {fmt(floor)}")
+    g = gaps[0.001]
+    assert g["p"] < 1e-8 and g["att"] < 1e-8 and g["v"] < 1e-7 and g["w"] < 1e-7
+    assert g["th"] < 1e-6 and g["thd"] < 1e-5 and g["f"] < 1e-8
+    # quantities resolved at 2 ms (above 3x the floor) must shrink at the RK4 rate
+    resolved = [k for k in keys if gaps[0.001][k] > 3.0 * floor[k]]
+    assert len(resolved) >= 3, resolved  # position, velocity and attitude at least
+    ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in resolved}
+    print(f"    gap ratio 2->1 ms (resolved): {fmt(ratio)}")
+    geo = float(np.exp(np.mean(np.log(list(ratio.values())))))
+    assert 12.0 < geo < 21.0
+    assert all(10.0 < r < 26.0 for r in ratio.values())
+    for k in keys:
+        assert gaps[0.001][k] / gaps[0.0005][k] > 10.0 or gaps[0.0005][k] < 3.0 * floor[k], k
+    for side in (0, 1):
+        r = {k: own[0.002][side][k] / own[0.001][side][k] for k in keys}
+        print(f"    own-error ratio 2->1 ms ({'MuJoCo' if side == 0 else 'ours'}): {fmt(r)}")
+        assert all(12.0 < v < 24.0 for v in r.values())
+    for dt in DTS:
+        for k in keys:
+            assert gaps[dt][k] < 1e-3 * own[dt][1][k] or gaps[dt][k] < 3.0 * floor[k]

@@ -182,12 +182,65 @@ def test_shipped_vehicles_forward_dynamics_equal_mujoco(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ["quad", "hexa-tilted", "octo-6dof"])
-def test_mujoco_plant_refuses_a_layout_it_does_not_model(name: str) -> None:
-    """The MuJoCo plant builds the paper's MJCF; another vehicle must be refused, not simulated
-    as the paper's."""
+def test_hand_written_mjcf_refuses_a_layout_it_does_not_describe(name: str) -> None:
+    """The hand-written MJCF (the paper vehicle's oracle) must refuse another vehicle rather
+    than describe it as the paper's; the MuJoCo plant builds it (MjSpec) instead."""
     from aeromanip.errors import ConfigError
     from aeromanip.mujoco.mjcf import mjcf_from_config
+    from aeromanip.mujoco.plant import MujocoPlant
     from aeromanip.vehicle.catalog import load_vehicle_config
 
-    with pytest.raises(ConfigError, match=r"^plant 'mujoco': only the paper's vehicle layout"):
-        mjcf_from_config(load_vehicle_config(name))
+    cfg = load_vehicle_config(name)
+    with pytest.raises(ConfigError, match=r"^mjcf_from_config: the hand-written MJCF describes only the paper's"):
+        mjcf_from_config(cfg)
+    pl = MujocoPlant(cfg)
+    assert (pl.n_rotors, pl.n_joints) == (len(cfg.rotors.spin), pl.vehicle.n_joints)
+
+
+@pytest.mark.parametrize(("attached", "with_object"), [(False, False), (False, True), (True, True)])
+def test_mjspec_plant_reproduces_the_hand_written_mjcf_of_the_paper_vehicle(attached: bool, with_object: bool) -> None:
+    """The MuJoCo plant's model of the paper vehicle (MjSpec, from the general chain) and the
+    hand-written MJCF (from arm.link1 / link2): same structure, and at random states (object
+    welded or floating) the same mass matrix, bias forces and accelerations to 1e-12 relative:
+    moving the plant to MjSpec changes its physics by round-off only."""
+    from aeromanip.config.loader import load_config
+    from aeromanip.mujoco.crosscheck import random_inputs, random_state
+    from aeromanip.mujoco.mjcf import mjcf_from_config
+    from aeromanip.mujoco.plant import MujocoPlant
+
+    cfg = load_config(overrides=[] if with_object else ["load.mass=0"])
+    pl = MujocoPlant(cfg, load_attached=attached)
+    ref = mujoco.MjModel.from_xml_string(mjcf_from_config(cfg, load_attached=attached, visual=False))
+    m = pl.model
+    assert (m.nq, m.nv, m.nu, m.na, m.neq) == (ref.nq, ref.nv, ref.nu, ref.na, ref.neq)
+    np.testing.assert_array_equal(m.actuator_ctrlrange, ref.actuator_ctrlrange)
+    np.testing.assert_allclose(m.body_subtreemass[1], ref.body_subtreemass[1], rtol=1e-15)
+    rd = mujoco.MjData(ref)
+    ref.dof_damping[:] = m.dof_damping  # the plant's drag as damping, on both
+    rng = np.random.default_rng(17)
+    worst = 0.0
+    for k in range(30):
+        x = random_state(rng, pl.par)
+        f, tau, dist = random_inputs(rng, pl.par)
+        if with_object and not attached and k == 15:
+            pl.grasp()  # the second half with the object welded
+            rd.eq_active[:] = 1
+            ref.body_gravcomp[:] = 0.0
+        pl.set_state(x)
+        pl._apply_inputs(f, tau, dist)
+        mujoco.mj_forward(m, pl.data)
+        rd.qpos[:] = pl.data.qpos
+        rd.qvel[:] = pl.data.qvel
+        rd.act[:] = pl.data.act
+        rd.ctrl[:] = pl.data.ctrl
+        rd.qfrc_applied[:] = pl.data.qfrc_applied
+        mujoco.mj_forward(ref, rd)
+        M1, M2 = np.zeros((m.nv, m.nv)), np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, pl.data, M1)
+        mujoco.mj_fullM(ref, rd, M2)
+        d = pl.data
+        for a, b in ((M1, M2), (d.qfrc_bias, rd.qfrc_bias), (d.qacc, rd.qacc), (d.act_dot, rd.act_dot)):
+            err = float(np.abs(a - b).max()) / max(1.0, float(np.abs(b).max()))
+            worst = max(worst, err)
+            assert err < 1e-12
+    print(f"\nMjSpec vs hand-written MJCF (attached {attached}, object {with_object}): max relative {worst:.1e}")

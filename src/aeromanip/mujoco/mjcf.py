@@ -1,8 +1,14 @@
-"""The vehicle of a :class:`~aeromanip.config.schema.Config` as a MuJoCo MJCF model.
+"""The paper's vehicle as a hand-written MJCF model (a test oracle), and the configuration helpers
+of the MuJoCo plant.
 
-The model is built from the same numbers as our parameter vector (:func:`build_params`), so that
-MuJoCo's general-purpose multibody solver can check our floating-base plant
-(``model/full_plant.py``) independently:
+The MuJoCo plant (:class:`~aeromanip.mujoco.plant.MujocoPlant`) builds every vehicle, the paper's
+included, with ``MjSpec`` (:mod:`aeromanip.mujoco.vehicle_model`). The XML written here by hand
+for the paper's layout only is kept as an independent description of the same bodies, written
+from the configuration's ``arm.link1`` / ``arm.link2`` without the general chain: the tests
+check that the ``MjSpec`` model reproduces it (mass matrix, bias and accelerations to
+round-off). :func:`mjcf_from_config` refuses any other layout (:func:`require_paper_layout`).
+
+The model, from the same numbers as our parameter vector (:func:`build_params`):
 
 * ``body``: a free joint at O_h; mass ``m_h`` and the full 3x3 inertia ``J_hexa`` about O_h
   (``fullinertia``, centre of mass at O_h). The free joint's qpos is ``[p, q]`` with the same
@@ -23,20 +29,17 @@ MuJoCo's general-purpose multibody solver can check our floating-base plant
   the clipped control. ``joint1``/``joint2`` are motors with ``ctrlrange`` = the torque limits.
 * ``object`` (only when the load is not attached and has mass): a free body of mass ``m_load``
   (tiny isotropic inertia) floating under gravity compensation until the grasp, and a site weld
-  ``grasp`` between ``gripper`` and the object's site, inactive by default
-  (:meth:`aeromanip.mujoco.plant.MujocoPlant.grasp` activates it).
+  ``grasp`` between ``gripper`` and the object's site, inactive by default.
 
 Gravity from the config, RK4 at ``simulation.dt``, contacts disabled (all geoms are visual, with
-``contype = conaffinity = 0``), no joint damping or armature on the arm. Aerodynamic drag is set by
-:class:`~aeromanip.mujoco.plant.MujocoPlant` as damping of the free joint's six degrees of
-freedom after compilation (MJCF damping is per joint, drag differs between translation and
-rotation).
+``contype = conaffinity = 0``), no joint damping or armature on the arm.
 
 MuJoCo requires strictly positive principal inertia for a body that moves, but the default
 slender-rod links have ``jy = 0``: :func:`mujoco_config` replaces every component below
 :data:`INERTIA_EPS` by it, and both MuJoCo and our plant are then given that same configuration,
 so the comparison is exact (a 1e-9 kg m^2 change about the link's own axis changes the vehicle's
-inertia by about 1e-8 relative).
+inertia by about 1e-8 relative). For any other arm the same lift is applied to the vehicle
+description (:func:`~aeromanip.mujoco.vehicle_model.mujoco_ready`).
 """
 
 from __future__ import annotations
@@ -49,19 +52,30 @@ import numpy as np
 from aeromanip.config.schema import Config
 from aeromanip.errors import ConfigError
 from aeromanip.model.params import euler_to_quat, rotor_positions
+from aeromanip.mujoco.vehicle_model import GRASP_SOLIMP, GRASP_SOLREF, INERTIA_EPS, OBJECT_INERTIA
 
-INERTIA_EPS = 1e-9  # kg m^2, smallest principal link inertia handed to MuJoCo
-OBJECT_INERTIA = 1e-9  # kg m^2, isotropic inertia of the free object (a point mass for the model)
-GRASP_SOLREF = (0.005, 1.0)  # weld time constant (s) and damping ratio
-GRASP_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)  # impedance near 1: an almost rigid weld
+__all__ = [
+    "INERTIA_EPS",
+    "end_effector_world",
+    "inertia_overrides",
+    "mjcf_from_config",
+    "mujoco_config",
+    "require_paper_layout",
+]
 
 
 def mujoco_config(cfg: Config, eps: float = INERTIA_EPS) -> Config:
-    """``cfg`` with every link principal inertia component raised to at least ``eps``.
+    """``cfg`` with every paper-arm link principal inertia component raised to at least ``eps``
+    (any other arm: ``cfg`` unchanged, its vehicle is lifted by ``mujoco_ready``).
 
-    The returned configuration is what :func:`mjcf_from_config` writes; give the same one to our
-    plants (``build_params``) for a like-for-like comparison. The equivalent command-line override
-    is ``arm.link1.inertia=[jx, eps, jz]`` (see :func:`inertia_overrides`)."""
+    The returned configuration is what :func:`mjcf_from_config` writes and the MuJoCo plant
+    simulates; give the same one to our plants (``build_params``) for a like-for-like comparison.
+    The equivalent command-line override is ``arm.link1.inertia=[jx, eps, jz]`` (see
+    :func:`inertia_overrides`)."""
+    from aeromanip.vehicle.build import arm_kind
+
+    if arm_kind(cfg.arm) != "paper":
+        return cfg
     arm = cfg.arm
     links = {}
     for name in ("link1", "link2"):
@@ -72,7 +86,22 @@ def mujoco_config(cfg: Config, eps: float = INERTIA_EPS) -> Config:
 
 
 def inertia_overrides(cfg: Config, eps: float = INERTIA_EPS) -> list[str]:
-    """The ``load_config`` overrides that make ``cfg``'s link inertias MuJoCo-compatible."""
+    """The ``load_config`` overrides that make ``cfg``'s link inertias MuJoCo-compatible: for the
+    paper arm the two links' inertias; for any other arm none (``[]``) when every principal link
+    inertia already is at least ``eps``, else ConfigError naming the joint (a chain's inertia has
+    no command-line override: raise it in the vehicle file)."""
+    from aeromanip.vehicle.build import arm_kind, vehicle_spec
+
+    if arm_kind(cfg.arm) != "paper":
+        arm = vehicle_spec(cfg).arm
+        for k, j in enumerate(arm.joints if arm is not None else ()):
+            low = float(np.linalg.eigvalsh(np.array(j.inertia, dtype=float)).min())
+            if low < eps:
+                raise ConfigError(
+                    f"arm joint {k} ('{j.name}') inertia: smallest principal moment {low:.3g} kg m^2 is below "
+                    f"MuJoCo's {eps:g}; raise it in the vehicle file to compare MuJoCo with our plants exactly"
+                )
+        return []
     out = []
     for name, link in (("link1", mujoco_config(cfg, eps).arm.link1), ("link2", mujoco_config(cfg, eps).arm.link2)):
         assert link.inertia is not None
@@ -99,17 +128,16 @@ def end_effector_world(cfg: Config) -> np.ndarray:
 
 
 def require_paper_layout(cfg: Config) -> None:
-    """The MJCF plant knows the paper's layout only (the 2-link arm of ``arm.link1`` / ``link2``,
-    rotors on the circle along +z_b); any other vehicle is refused in one line rather than
-    simulated as the paper's. (``vehicle_model.build_spec`` models any vehicle; the plant does
-    not use it yet.)"""
+    """The hand-written MJCF knows the paper's layout only (the 2-link arm of ``arm.link1`` /
+    ``link2``, rotors on the circle along +z_b); any other vehicle is refused in one line rather
+    than written as the paper's (the MuJoCo plant builds every vehicle with ``MjSpec``)."""
     from aeromanip.vehicle.build import arm_kind
 
     r = cfg.rotors
     if arm_kind(cfg.arm) != "paper" or r.positions is not None or r.directions is not None:
         raise ConfigError(
-            "plant 'mujoco': only the paper's vehicle layout (2-link arm, coplanar rotors on a circle) so far; "
-            "use --plant paper or full for this vehicle"
+            "mjcf_from_config: the hand-written MJCF describes only the paper's vehicle layout (2-link arm, "
+            "coplanar rotors on a circle); build any vehicle with aeromanip.mujoco.vehicle_model.build_spec"
         )
 
 

@@ -1,20 +1,24 @@
-"""A MuJoCo plant with our state layout, inputs and disturbances.
+"""A MuJoCo plant with our state layout, inputs and disturbances, for any vehicle.
 
-:class:`MujocoPlant` wraps the MJCF model of :mod:`aeromanip.mujoco.mjcf` so that it can stand in
-for our compiled plants: the state is our ``x`` (``model/layout.py``), the inputs are the
-commanded rotor thrusts ``f_cmd`` and joint torques ``tau_j``, the disturbance is our ``dist``
-(``[force world, torque body, wind world]``, ``model/paper_plant.py``).
+:class:`MujocoPlant` compiles the ``MjSpec`` model of :mod:`aeromanip.mujoco.vehicle_model` (any
+rotor layout, thrust directions and spins, any serial arm or none) so that it can stand in for
+our compiled plants: the state is our ``x`` (``model/layout.py``: ``n_joints`` angles and rates,
+one thrust per rotor), the inputs are the commanded rotor thrusts ``f_cmd`` and joint torques
+``tau_j``, the disturbance is our ``dist`` (``[force world, torque body, wind world]``,
+``model/paper_plant.py``).
 
 How each term of our plant is expressed in MuJoCo (so that nothing is evaluated once per step
 where our plant evaluates it per RK4 stage):
 
 * state: the free joint's qpos is ``[p, q]`` and its qvel ``[v world, omega body]`` (MuJoCo's
-  convention for free joints, checked by a test), the hinges carry ``theta``; the rotor thrusts
-  are the actuators' activations when the rotors lag.
-* rotors: ``general`` actuators with site transmission (force along the rotor site's z axis =
-  ``z_b``, yaw reaction ``s_i c f_i`` through the gear), ``ctrlrange`` = the thrust bounds, and
-  ``filter`` dynamics with time constant ``T``: ``act_dot = (clip(f_cmd) - act) / T`` is
-  integrated by MuJoCo's RK4 together with the rest of the state, as in our plant.
+  convention for free joints, checked by a test), the hinges carry ``theta``; the thrust of a
+  rotor with a lag is its actuator's activation, that of a rotor without one the last command
+  clipped to the rotor's bounds.
+* rotors: ``general`` actuators with site transmission along each rotor's thrust direction
+  (force ``f_i d_i`` at ``r_i``, reaction ``s_i c f_i d_i`` through the gear), ``ctrlrange`` = the
+  rotor's thrust bounds, and ``filter`` dynamics with time constant ``T``: ``act_dot =
+  (clip(f_cmd) - act) / T`` is integrated by MuJoCo's RK4 together with the rest of the state,
+  as in our plant.
 * joint torques: motors with ``ctrlrange`` = the torque limits (our saturation).
 * drag: damping of the free joint's degrees of freedom, ``-c_v v`` on the world-axes translation
   and ``-c_w omega`` on the body-axes rotation (``dof_damping``; MuJoCo's RK4 treats damping
@@ -22,10 +26,12 @@ where our plant evaluates it per RK4 stage):
 * external force (world) and torque (body): ``qfrc_applied`` on the free joint, whose
   translational generalised force is a world force at O_h and whose rotational one a body-axes
   torque, so both are held in the frames our plant holds them in.
+* the load: with ``load_attached`` a point mass at the gripper; otherwise (load with mass, arm
+  present) a free object welded to the gripper at the grasp (:meth:`MujocoPlant.grasp`).
 
-Joint damping, armature and contacts are off. For a comparison use the parameter vector
-:attr:`MujocoPlant.par` (built from :attr:`MujocoPlant.cfg`, with the epsilon link inertia that
-MuJoCo needs).
+Joint damping, armature and contacts are off. For a comparison use the vehicle
+:attr:`MujocoPlant.vehicle` and the parameter vector :attr:`MujocoPlant.par` (built from it, with
+the epsilon link inertia that MuJoCo needs, :func:`~aeromanip.mujoco.vehicle_model.mujoco_ready`).
 """
 
 from __future__ import annotations
@@ -36,34 +42,56 @@ import numpy as np
 from aeromanip.config.schema import Config
 from aeromanip.model import layout as L
 from aeromanip.model.paper_plant import D_FORCE, D_TORQUE, D_WIND
-from aeromanip.model.params import build_params, rotor_positions
-from aeromanip.mujoco.mjcf import mjcf_from_config, mujoco_config
+from aeromanip.model.params import euler_to_quat, params_of_spec
+from aeromanip.mujoco.mjcf import end_effector_world, mujoco_config
+from aeromanip.mujoco.vehicle_model import build_spec, mujoco_ready
 from aeromanip.quat import quat_derivative, rotmat
+from aeromanip.vehicle.build import vehicle_spec
 
 
 class MujocoPlant:
     """The vehicle of ``cfg`` simulated by MuJoCo (module doc).
 
     ``load_attached``: the load rides at the gripper from the start (a rigid point mass);
-    otherwise, when the load has mass, a free ``object`` body waits to be grasped
-    (:meth:`grasp`). ``object_pos``: its world position (default: the end effector at
-    ``cfg.initial``)."""
+    otherwise, when the vehicle has an arm and the load has mass, a free ``object`` body waits to
+    be grasped (:meth:`grasp`). ``object_pos``: its world position (default: the end effector at
+    ``cfg.initial``). ``visual``: add the rendering geoms (no mass, no collisions)."""
 
     def __init__(self, cfg: Config, load_attached: bool = False, object_pos=None, visual: bool = False) -> None:
         self.cfg = mujoco_config(cfg)
+        self.vehicle = mujoco_ready(vehicle_spec(self.cfg))
         self.load_attached = bool(load_attached)
-        self.par = build_params(self.cfg, load_attached=self.load_attached)
-        self.xml = mjcf_from_config(self.cfg, self.load_attached, object_pos=object_pos, visual=visual)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.par = params_of_spec(self.vehicle, self.cfg, load_attached=self.load_attached)
+        v = self.vehicle
+        m_load = float(self.cfg.load.mass) if v.arm is not None else 0.0
+        with_object = (not self.load_attached) and m_load > 0.0
+        p_obj = None
+        if with_object:
+            p_obj = end_effector_world(self.cfg) if object_pos is None else np.asarray(object_pos, dtype=float)
+        ini = self.cfg.initial
+        pose = (ini.position, euler_to_quat(*np.radians(ini.attitude_deg)))
+        self.spec = build_spec(
+            v,
+            self.cfg.environment.gravity,
+            self.cfg.simulation.dt,
+            load_mass=m_load if self.load_attached else 0.0,
+            object_mass=m_load if with_object else 0.0,
+            object_pos=p_obj,
+            pose=pose,
+            visual=visual,
+        )
+        self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self.n_rotors = rotor_positions(self.cfg).shape[0]
-        # joints named joint1..jointN in the model; the state's joint blocks are n_joints wide
-        self.n_joints = sum(1 for j in range(m.njnt) if m.joint(j).name.startswith("joint"))
+        self.n_rotors = v.n_rotors
+        self.n_joints = v.n_joints
         self.nx = L.state_size(self.n_rotors, self.n_joints)
         self._x_thd = L.x_thd(self.n_joints)
         self._x_f = L.x_rotor(self.n_joints)
-        self.lag = self.cfg.rotors.time_constant > 0.0
+        # rotors with a lag carry their thrust as an activation (the rotor actuators come first)
+        self._lagged = np.array([r.time_constant > 0.0 for r in v.rotors], dtype=bool)
+        self._act = np.array([m.actuator_actadr[i] for i in range(self.n_rotors) if self._lagged[i]], dtype=int)
+        self.lag = bool(self._lagged.any())
         self.dt = m.opt.timestep
         self._c_lin = self.cfg.drag.linear
         root = m.joint("root")
@@ -72,14 +100,14 @@ class MujocoPlant:
         names = [f"joint{k + 1}" for k in range(self.n_joints)]
         self._qj = np.array([m.joint(k).qposadr[0] for k in names], dtype=int)
         self._vj = np.array([m.joint(k).dofadr[0] for k in names], dtype=int)
-        self._vehicle_dofs = np.r_[np.arange(self._v0, self._v0 + 6), self._vj]
+        self._vehicle_dofs = np.r_[np.arange(self._v0, self._v0 + 6), self._vj].astype(int)
         m.dof_damping[self._v0 : self._v0 + 3] = self.cfg.drag.linear
         m.dof_damping[self._v0 + 3 : self._v0 + 6] = self.cfg.drag.angular
-        self._f_min = self.cfg.rotors.thrust_min
-        self._f_max = self.cfg.rotors.thrust_max
+        self._f_min = np.array([r.thrust_min for r in v.rotors], dtype=float)
+        self._f_max = np.array([r.thrust_max for r in v.rotors], dtype=float)
         self._f_last = np.zeros(self.n_rotors)  # clipped last command (the thrust state without lag)
-        self._gripper = m.site("gripper").id
-        self.has_object = m.neq > 0
+        self._gripper = m.site("gripper").id if v.arm is not None else -1
+        self.has_object = with_object
         self.grasped = False
         if self.has_object:
             self._obj_body = m.body("object").id
@@ -88,6 +116,11 @@ class MujocoPlant:
             self._obj_v0 = int(obj.dofadr[0])
             self._weld = m.equality("grasp").id
         mujoco.mj_forward(m, self.data)
+
+    @property
+    def xml(self) -> str:
+        """The model as MJCF (``MjSpec.to_xml``), to inspect or load elsewhere."""
+        return self.spec.to_xml()
 
     # ------------------------------------------------------------------ state
 
@@ -102,8 +135,7 @@ class MujocoPlant:
         d.qvel[v0 + 3 : v0 + 6] = x[L.X_W : L.X_W + 3]
         d.qvel[self._vj] = x[self._x_thd : self._x_thd + self.n_joints]
         f = x[self._x_f : self._x_f + self.n_rotors]
-        if self.lag:
-            d.act[: self.n_rotors] = f
+        d.act[self._act] = f[self._lagged]
         self._f_last[:] = f
         if self.grasped:
             self._snap_object()
@@ -119,7 +151,9 @@ class MujocoPlant:
         x[L.X_V : L.X_V + 3] = d.qvel[v0 : v0 + 3]
         x[L.X_W : L.X_W + 3] = d.qvel[v0 + 3 : v0 + 6]
         x[self._x_thd : self._x_thd + self.n_joints] = d.qvel[self._vj]
-        x[self._x_f : self._x_f + self.n_rotors] = d.act[: self.n_rotors] if self.lag else self._f_last
+        f = x[self._x_f : self._x_f + self.n_rotors]
+        f[:] = self._f_last
+        f[self._lagged] = d.act[self._act]
         return x
 
     @property
@@ -141,8 +175,8 @@ class MujocoPlant:
             qf[v0 : v0 + 3] = dist[D_FORCE : D_FORCE + 3]
             qf[v0 : v0 + 3] += self._c_lin * np.asarray(dist[D_WIND : D_WIND + 3])
             qf[v0 + 3 : v0 + 6] = dist[D_TORQUE : D_TORQUE + 3]
-        if not self.lag:
-            np.clip(f_cmd, self._f_min, self._f_max, out=self._f_last)
+        # the thrust of a rotor without lag is the clipped command (a lagged one's is overwritten)
+        np.clip(f_cmd, self._f_min, self._f_max, out=self._f_last)
 
     def step(self, f_cmd, tau_j, dist=None, n_steps: int = 1) -> None:
         """Advance ``n_steps`` MuJoCo RK4 steps of ``dt`` with the inputs held (zero-order hold)."""
@@ -165,7 +199,9 @@ class MujocoPlant:
         out[L.X_W : L.X_W + 3] = d.qacc[v0 + 3 : v0 + 6]
         out[L.X_TH : L.X_TH + self.n_joints] = x[self._x_thd : self._x_thd + self.n_joints]
         out[self._x_thd : self._x_thd + self.n_joints] = d.qacc[self._vj]
-        out[self._x_f : self._x_f + self.n_rotors] = d.act_dot[: self.n_rotors] if self.lag else 0.0
+        f_dot = out[self._x_f : self._x_f + self.n_rotors]
+        f_dot[:] = 0.0
+        f_dot[self._lagged] = d.act_dot[self._act]
         return out
 
     def generalized(self, x, f, tau_j, dist=None) -> tuple[np.ndarray, np.ndarray]:
@@ -201,6 +237,8 @@ class MujocoPlant:
 
     def gripper_position(self) -> np.ndarray:
         """World position of the end effector (after the last step or forward call)."""
+        if self._gripper < 0:
+            raise RuntimeError("this vehicle has no arm, hence no gripper")
         return self.data.site_xpos[self._gripper].copy()
 
     def _snap_object(self) -> None:
@@ -222,7 +260,7 @@ class MujocoPlant:
     def object_position(self) -> np.ndarray:
         """World position of the object to grasp."""
         if not self.has_object:
-            raise RuntimeError("this model has no object (load attached, or load mass 0)")
+            raise RuntimeError("this model has no object (load attached, load mass 0, or no arm)")
         return self.data.xpos[self._obj_body].copy()
 
     def grasp(self) -> None:
@@ -230,7 +268,7 @@ class MujocoPlant:
         is activated, and the object's gravity compensation is switched off, so that from now on
         the vehicle carries it; ``par[P_M_LOAD]`` is set as in our simulation's grasp event."""
         if not self.has_object:
-            raise RuntimeError("this model has no object (load attached, or load mass 0)")
+            raise RuntimeError("this model has no object (load attached, load mass 0, or no arm)")
         self._snap_object()
         self.data.eq_active[self._weld] = 1
         self.model.body_gravcomp[self._obj_body] = 0.0

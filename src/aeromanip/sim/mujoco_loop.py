@@ -1,11 +1,14 @@
 """The closed loop with MuJoCo as the plant: the same compiled controllers, sensors, events,
-metrics and log as :func:`aeromanip.sim.loop.simulate`, with the plant stepped by MuJoCo.
+metrics and log as :func:`aeromanip.sim.loop.simulate`, with the plant stepped by MuJoCo, for any
+vehicle (:class:`~aeromanip.mujoco.plant.MujocoPlant` builds its model with ``MjSpec``: any
+rotor layout, n joints or none, the rotor lag, the load at the gripper).
 
 The step is driven from Python (MuJoCo's step is a C call): per physics step one compiled
 :func:`~aeromanip.sim.loop.tick_control`, one ``mj_step`` (RK4) and one compiled
 :func:`~aeromanip.sim.loop.tick_after`, so everything but the plant is the code the compiled
 loop runs. The grasp is a weld constraint activated when the gripper closes (the object is put
-onto the gripper, within the grasp tolerance of where it was).
+onto the gripper, within the grasp tolerance of where it was); a vehicle without an arm has no
+object to grasp.
 """
 
 from __future__ import annotations
@@ -20,15 +23,17 @@ from aeromanip.sim.layout import SETTINGS
 def simulate_mujoco(setup, sv: np.ndarray, ref_t, ref_wp, arm_t, arm_wp, log: np.ndarray, metrics: np.ndarray):
     """Run ``setup`` (sim.run.ClosedLoop) on MuJoCo with settings ``sv``; fills ``log`` and
     ``metrics`` like the compiled loop. Needs the ``mujoco`` package."""
+    from aeromanip.config.loader import ConfigError
+
     try:
         from aeromanip.mujoco.plant import MujocoPlant
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        from aeromanip.config.loader import ConfigError
-
         raise ConfigError(f"plant 'mujoco': the mujoco package is not installed ({exc.msg})") from None
     settings = SETTINGS.view(sv)
     obj = settings.object.copy() if sv[S.SV_OBJECT_ON] != 0.0 else None
     plant = MujocoPlant(setup.cfg, load_attached=setup.cfg.load.attached, object_pos=obj)
+    if plant.nx != setup.x0.size:  # the two descriptions of one vehicle must agree (n joints, rotors)
+        raise ConfigError(f"plant 'mujoco': model state of {plant.nx} values, the run's has {setup.x0.size}")
     par = plant.par.copy()  # kinematics for the events; the load joins it at the grasp
     mpar = setup.mpar.copy()
     cst = setup.cst.copy()

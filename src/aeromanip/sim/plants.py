@@ -20,7 +20,7 @@ PLANTS = {"paper": PLANT_PAPER, "full": PLANT_FULL}
 PLANT_DOCS = {
     "paper": "the paper's model (Eq. 5-6 corrected): arm as a quasi-static mass distribution",
     "full": "exact floating-base multibody dynamics of body, links and load (model/full_plant.py)",
-    "mujoco": "the same vehicle in MuJoCo (MJCF generated from the config), stepped from Python",
+    "mujoco": "the same vehicle in MuJoCo (built with MjSpec from the vehicle description), stepped from Python",
 }
 PLANT_NAMES = tuple(PLANT_DOCS)  # compiled plants (PLANTS) and MuJoCo
 PLANT_SCRATCH = max(WS_FULL, WS_PAPER)  # scratch the largest plant needs
