@@ -1,8 +1,8 @@
 """Benchmark: MuJoCo stepping from Python against our compiled full plant (issue 5).
 
 Prints the median wall time per RK4 step over repeated runs of ``--steps`` steps after warm-up,
-for the same vehicle (paper config, rotor lag on, load not attached, no object body) and the same
-constant inputs (arm accelerating, slow tumble):
+for the same vehicle (``--vehicle``, default the paper's; rotor lag as shipped, load not attached,
+no object body) and the same constant inputs (arm accelerating, slow tumble):
 
 * ``MujocoPlant.step`` from a Python loop (our plant interface: inputs mapped to ctrl and
   qfrc_applied, then ``mj_step``), with and without ``get_state`` every step;
@@ -11,7 +11,10 @@ constant inputs (arm accelerating, slow tumble):
 * our ``rollout_constant(PLANT_FULL, ...)`` (compiled loop) and, for the Python-loop comparison,
   our ``rk4_step(PLANT_FULL, ...)`` called from Python.
 
-    python bench/bench_mujoco.py [--repeats 7] [--steps 20000]
+Then the closed loop (backstepping) on the full plant and on MuJoCo: the 20 s grab for a vehicle
+with an arm, the 10 s hover for one without.
+
+    python bench/bench_mujoco.py [--vehicle NAME] [--repeats 7] [--steps 20000]
 """
 
 from __future__ import annotations
@@ -36,26 +39,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--vehicle", default="paper", help="a shipped vehicle name or a vehicle file")
     args = ap.parse_args()
     n_steps, repeats = args.steps, args.repeats
 
     import mujoco
     from mujoco import rollout as mj_rollout
 
-    from aeromanip.config.loader import load_config
+    from aeromanip.model import layout as L
     from aeromanip.model.paper_plant import N_DIST
     from aeromanip.model.params import initial_state
     from aeromanip.mujoco.plant import MujocoPlant
     from aeromanip.sim.integrator import make_rk4_buffer, rk4_step, rollout_constant
     from aeromanip.sim.plants import PLANT_FULL
+    from aeromanip.vehicle.catalog import load_vehicle_config
 
-    cfg = load_config(overrides=["load.mass=0"])  # no object body: the vehicle alone
+    cfg = load_vehicle_config(args.vehicle, overrides=["load.mass=0"])  # no object body: the vehicle alone
     pl = MujocoPlant(cfg)
     par = pl.par
+    nj = pl.n_joints
     x0 = initial_state(pl.cfg, par)
-    x0[10:13] = [0.05, -0.03, 0.02]
-    f_cmd = x0[17:].copy() * 1.01
-    tau_j = np.array([0.3, -0.2])
+    x0[L.X_W : L.X_W + 3] = [0.05, -0.03, 0.02]
+    f_cmd = x0[L.x_rotor(nj) :].copy() * 1.01
+    tau_j = np.array([0.3, -0.2, 0.1, -0.1, 0.05, -0.05, 0.02, -0.02][:nj])
     dist = np.zeros(N_DIST)
     dt = pl.dt
     results = {}
@@ -122,16 +128,19 @@ def main() -> None:
     rk4_step(PLANT_FULL, x0.copy(), f_cmd, tau_j, dist, par, dt, kbuf)
     results["rk4_step(PLANT_FULL) (Python loop)"] = median_us(ours_python, n_steps, repeats)
 
-    # the closed loop on each plant: the 20 s grab with backstepping (compiled ticks + the plant)
+    # the closed loop on each plant: the grab (or hover) with backstepping (compiled ticks + the plant)
     from aeromanip.runner import run_scenario
 
+    scenario = "grab" if nj else "hover"
     closed = {}
     for plant in ("full", "mujoco"):
-        run_scenario("grab", "backstepping", plant=plant)  # warm-up / compile
+        warm = run_scenario(scenario, "backstepping", plant=plant, vehicle=args.vehicle)  # warm-up / compile
+        sim_s = warm.scenario.duration
+        loop_steps = int(round(sim_s / warm.cfg.simulation.dt))
         ts = []
         for _ in range(max(3, repeats // 2)):
             t = time.perf_counter()
-            run_scenario("grab", "backstepping", plant=plant)
+            run_scenario(scenario, "backstepping", plant=plant, vehicle=args.vehicle)
             ts.append(time.perf_counter() - t)
         closed[plant] = statistics.median(ts)
 
@@ -142,13 +151,14 @@ def main() -> None:
     rollout_constant(PLANT_FULL, x, f_cmd, tau_j, dist, par, dt, 1000, kbuf)
     gap = np.max(np.abs(pl.get_state() - x))
 
-    print(f"RK4 steps of the full vehicle (dt {dt * 1e3:g} ms, rotor lag on): {n_steps} steps x {repeats} runs")
+    print(f"RK4 steps of {args.vehicle} ({pl.n_rotors} rotors, {nj} joints, dt {dt * 1e3:g} ms, rotor lag"
+          f" {'on' if pl.lag else 'off'}): {n_steps} steps x {repeats} runs")
     print(f"mujoco {mujoco.__version__}; MuJoCo and ours after 1000 steps: max state difference {gap:.1e}")
     for name, (med, lo, hi) in results.items():
         print(f"  {name:48s} median {med:8.3f} us/step  (min {lo:.3f}, max {hi:.3f})")
     for plant, sec in closed.items():
-        print(f"  closed-loop grab (20 s, backstepping) on {plant:6s}: median {sec:.3f} s"
-              f" = {sec / 20000 * 1e6:.1f} us/step")
+        print(f"  closed-loop {scenario} ({sim_s:g} s, backstepping) on {plant:6s}: median {sec:.3f} s"
+              f" = {sec / loop_steps * 1e6:.1f} us/step")
 
 
 if __name__ == "__main__":

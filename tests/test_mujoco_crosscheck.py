@@ -243,11 +243,17 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
     125 us reference shrinks ~16x too; the gap between the two is much smaller than either's
     error (same tableau, same derivative: they differ only in how the quaternion is advanced
     within and across the stages). From 1 ms to 0.5 ms each quantity either shrinks ~16x again
-    or has reached the round-off floor of :func:`model_floor`."""
+    or has reached the round-off floor of :func:`model_floor`. The 2 -> 1 ms ratios are taken
+    over the quantities whose 1 ms gap is above 3x that floor (position and attitude at least):
+    in the most chaotic case (paper, no lag, no load) the floor of the joint rates is within a
+    few times the 1 ms gap, and a ratio of round-off says nothing about the order."""
     out, ref = runs(config, lag, load)
     gaps = {dt: C.max_difference(*out[dt], 2) for dt in DTS}
     keys = ("p", "v", "att", "w", "th", "thd")
-    ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in keys}
+    _, _, floor = model_floor(config, lag, load)
+    # a ratio whose 1 ms gap is within 3x the round-off floor measures round-off, not the order
+    resolved = [k for k in keys if gaps[0.001][k] > 3.0 * floor[k]]
+    ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in resolved}
     ratio_fine = {k: gaps[0.001][k] / gaps[0.0005][k] for k in keys}
     own = {}
     for dt in DTS:
@@ -256,9 +262,8 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
         own[dt] = (C.max_difference(mj, ref, 2), C.max_difference(us, ref, 2))
     own_ratio_mj = {k: own[0.002][0][k] / own[0.001][0][k] for k in keys}
     own_ratio_us = {k: own[0.002][1][k] / own[0.001][1][k] for k in keys}
-    _, _, floor = model_floor(config, lag, load)
     print(f"\n(b) {config} lag={lag} load={load}")
-    print(f"    gap ratio 2->1 ms:   {fmt(ratio)}")
+    print(f"    gap ratio 2->1 ms (resolved above 3x the floor at 1 ms): {fmt(ratio)}")
     print(f"    gap ratio 1->0.5 ms: {fmt(ratio_fine)}")
     print(f"    round-off floor (3 s, 0.5 ms): {fmt(floor)}")
     for dt in DTS:
@@ -267,6 +272,7 @@ def test_gap_shrinks_sixteen_fold_when_dt_halves(config, lag, load):
     print(f"    own-error ratio 2->1 ms: MuJoCo {fmt(own_ratio_mj)}; ours {fmt(own_ratio_us)}")
     geo = float(np.exp(np.mean(np.log(list(ratio.values())))))
     print(f"    geometric mean gap ratio 2->1 ms: {geo:.1f}")
+    assert {"p", "att"} <= set(resolved), resolved  # position and attitude at least
     assert 12.0 < geo < 21.0
     assert all(10.0 < r < 26.0 for r in ratio.values())
     for k in keys:
@@ -417,11 +423,23 @@ def test_paper_plant_attitude_gap_grows_in_open_loop():
 # The paper vehicle is the "paper" config above; here are the others, each as its file has it.
 
 VEHICLES = ("quad", "quad-hook", "hexa-3dof", "hexa-tilted", "octo-6dof")
-# open-loop duration: the paper's 3 s, except octo-6dof. Its 6-DoF arm on a tumbling base turns
-# its light wrist joints over at ~100 rad/s within 1 s (driven by the heavy links, whatever the
-# wrist's own torque), so round-off amplified by the chaotic arm reaches ~1e-10 rad/s in 1 s;
-# over 3 s it would hide the integration error of every dt we can afford.
-VEHICLE_DURATION = {"quad": 3.0, "quad-hook": 3.0, "hexa-3dof": 3.0, "hexa-tilted": 3.0, "octo-6dof": 1.0}
+# open-loop duration (s) and joint forcing (C.arm_forcing's accel, rad/s^2): the paper's 3 s and
+# ~50 rad/s^2 (a two-joint arm keeps the paper's forcing), except octo-6dof. Its 6-DoF arm on a
+# tumbling base turns its light wrist joints over at ~100 rad/s within 1 s even at 10 rad/s^2
+# (driven by the heavy links, whatever the wrist's own torque), so round-off amplified by the
+# chaotic arm reaches ~1e-10 rad/s in 1 s; over 3 s, or at 50 rad/s^2 (wrist past 400 rad/s), it
+# would hide the integration error of every dt we can afford.
+VEHICLE_RUN = {
+    "quad": (3.0, C.ARM_ACCEL),
+    "quad-hook": (3.0, C.ARM_ACCEL),
+    "hexa-3dof": (3.0, C.ARM_ACCEL),
+    "hexa-tilted": (3.0, C.ARM_ACCEL),
+    "octo-6dof": (1.0, 10.0),
+}
+
+
+def vehicle_inputs(name: str, par: np.ndarray) -> C.Inputs:
+    return C.fast_arm_inputs(par, forcing=C.arm_forcing(par, VEHICLE_RUN[name][1]))
 
 
 @cache
@@ -459,16 +477,16 @@ def test_every_vehicle_plant_accelerations_match_mujoco(name):
 
 @cache
 def vehicle_runs(name: str):
-    """As :func:`runs` for a shipped vehicle over its ``VEHICLE_DURATION``."""
-    duration = VEHICLE_DURATION[name]
+    """As :func:`runs` for a shipped vehicle with its ``VEHICLE_RUN`` duration and forcing."""
+    duration = VEHICLE_RUN[name][0]
     out = {}
     for dt in DTS:
         pl = vehicle_plant(name, dt)
         x0 = C.tumbling_initial_state(pl.par)
         every = int(round(0.01 / dt))
-        out[dt] = C.open_loop_run(pl, PLANT_FULL, x0, C.fast_arm_inputs(pl.par), C.constant_dist(), duration, every)
+        out[dt] = C.open_loop_run(pl, PLANT_FULL, x0, vehicle_inputs(name, pl.par), C.constant_dist(), duration, every)
     pl = vehicle_plant(name, DTS[0])
-    ref = C.our_run(PLANT_FULL, pl.par, C.tumbling_initial_state(pl.par), C.fast_arm_inputs(pl.par),
+    ref = C.our_run(PLANT_FULL, pl.par, C.tumbling_initial_state(pl.par), vehicle_inputs(name, pl.par),
                     C.constant_dist(), 0.000125, duration, every=80)
     return out, ref
 
@@ -484,33 +502,37 @@ def vehicle_floor(name: str, dt: float = 0.0005):
     pl = vehicle_plant(name, dt)
     par, nj = pl.par, pl.n_joints
     x0 = C.tumbling_initial_state(par)
-    inputs = C.fast_arm_inputs(par)
+    inputs = vehicle_inputs(name, par)
     dist = C.constant_dist()
     xa, xb = x0.copy(), x0.copy()
-    xc = np.nextafter(x0, np.inf)
     first = dict.fromkeys(C.QUANTITIES, 0.0)
     whole = dict.fromkeys(C.QUANTITIES, 0.0)
-    kicked = dict.fromkeys(C.QUANTITIES, 0.0)
-    n = int(round(VEHICLE_DURATION[name] / dt))
+    duration = VEHICLE_RUN[name][0]
+    n = int(round(duration / dt))
     for k in range(n):
         f, tau = inputs(k * dt)
         C.rk4_step_python(lambda x, f=f, tau=tau: pl.accelerations(x, f, tau, dist), xa, dt)
-        for xs in (xb, xc):
-            C.rk4_step_python(
-                lambda x, f=f, tau=tau: C.normalized_derivative(full_derivative, x, f, tau, dist, par), xs, dt
-            )
+        C.rk4_step_python(
+            lambda x, f=f, tau=tau: C.normalized_derivative(full_derivative, x, f, tau, dist, par), xb, dt
+        )
         for q, v in C.state_difference(xa, xb, nj).items():
             whole[q] = max(whole[q], v)
             if (k + 1) * dt <= 0.5 + 1e-12:
                 first[q] = max(first[q], v)
-        for q, v in C.state_difference(xb, xc, nj).items():
-            kicked[q] = max(kicked[q], v)
-    # a third bound: each of the n steps of an integrator rounds every quantity by a few ulps, so
-    # two RK4 implementations drift apart by up to ~n eps |q| even where nothing amplifies it (a
-    # bare quadrotor's body rate obeys the same decoupled ODE in both, and they agree to that)
+    # the second sample with our compiled RK4 (the same scheme on both sides), every step
+    ta = C.our_run(PLANT_FULL, par, x0, inputs, dist, dt, duration)
+    tb = C.our_run(PLANT_FULL, par, np.nextafter(x0, np.inf), inputs, dist, dt, duration)
+    kicked = C.max_difference(ta, tb, nj)
+    # a third sample: each of the n steps of an integrator rounds every quantity by about an ulp,
+    # so two RK4 implementations drift apart by ~sqrt(n) eps |q| (a random walk) even where
+    # nothing amplifies it (a bare quadrotor's body rate obeys the same decoupled ODE in both)
     mags = _magnitudes(vehicle_runs(name)[1], nj)
-    drift = {q: n * np.finfo(float).eps * mags[q] for q in whole}
-    return first, whole, {q: max(whole[q], kicked[q], drift[q]) for q in whole}
+    drift = {q: np.sqrt(n) * np.finfo(float).eps * mags[q] for q in whole}
+    floor = {q: max(whole[q], kicked[q], drift[q]) for q in whole}
+    print(f"\n    floor samples of {name}: MuJoCo vs ours {fmt(whole)}")
+    print(f"    ours vs ours one ulp away {fmt(kicked)}")
+    print(f"    sqrt(n) eps |q| {fmt(drift)}")
+    return first, whole, floor
 
 
 def _magnitudes(ref: np.ndarray, nj: int) -> dict[str, float]:
@@ -535,7 +557,7 @@ def test_every_vehicle_same_scheme_on_both_derivatives_agrees_to_round_off(name)
     first, whole, floor = vehicle_floor(name)
     print(f"\n(d) same RK4 scheme on both derivatives, {name}, dt 0.5 ms:")
     print(f"    max gap over 0.5 s: {fmt(first)}")
-    print(f"    max gap over {VEHICLE_DURATION[name]:.0f} s: {fmt(whole)}")
+    print(f"    max gap over {VEHICLE_RUN[name][0]:.0f} s: {fmt(whole)}")
     print(f"    round-off floor: {fmt(floor)}")
     assert max(first.values()) < 1e-11
     assert max(whole.values()) < 1e-7
@@ -546,7 +568,7 @@ def test_every_vehicle_same_scheme_on_both_derivatives_agrees_to_round_off(name)
 def test_every_vehicle_open_loop_converges_at_the_rk4_rate(name):
     """The paper's convergence argument for each shipped vehicle (same start, thrusts, force,
     torque and wind; joint torques from :func:`C.arm_forcing`: every joint driven at 6-8.5 Hz to
-    ~50 rad/s^2, octo-6dof's to ~10 rad/s^2 with its wrist spinning regardless):
+    ~50 rad/s^2, octo-6dof's to ~10 rad/s^2 for 1 s, its wrist spinning regardless):
 
     * at dt = 1 ms MuJoCo's RK4 and ours agree below the paper's bounds (1e-8 m, 1e-8 rad);
     * halving dt from 2 to 1 ms shrinks the gap ~16x (geometric mean within 12-21, each quantity
@@ -565,7 +587,7 @@ def test_every_vehicle_open_loop_converges_at_the_rk4_rate(name):
     traj = out[DTS[1]][1]
     thd = L.x_thd(nj)
     print(
-        f"\n(d) {name} ({nj} joints, forcing {C.arm_forcing(pl.par)}): max |theta_dot|"
+        f"\n(d) {name} ({nj} joints, forcing {C.arm_forcing(pl.par, VEHICLE_RUN[name][1])}): max |theta_dot|"
         f" {np.abs(traj[:, thd : thd + nj]).max(initial=0.0):.1f} rad/s,"
         f" max |omega| {np.linalg.norm(traj[:, L.X_W : L.X_W + 3], axis=1).max():.2f} rad/s"
     )
@@ -578,7 +600,7 @@ def test_every_vehicle_open_loop_converges_at_the_rk4_rate(name):
     assert g["th"] < 1e-6 and g["thd"] < 1e-5 and g["f"] < 1e-8
     # quantities resolved at 2 ms (above 3x the floor) must shrink at the RK4 rate
     resolved = [k for k in keys if gaps[0.001][k] > 3.0 * floor[k]]
-    assert len(resolved) >= 3, resolved  # position, velocity and attitude at least
+    assert {"p", "att"} <= set(resolved), resolved  # position and attitude at least
     ratio = {k: gaps[0.002][k] / gaps[0.001][k] for k in resolved}
     print(f"    gap ratio 2->1 ms (resolved): {fmt(ratio)}")
     geo = float(np.exp(np.mean(np.log(list(ratio.values())))))

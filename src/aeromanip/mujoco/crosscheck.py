@@ -146,17 +146,17 @@ def hover_collective(par: np.ndarray) -> float:
     return m_tot * par[L.P_G] / par[L.P_N_ROT]
 
 
-def arm_forcing(par: np.ndarray) -> tuple[tuple[float, float, float], ...]:
+def arm_forcing(par: np.ndarray, accel: float = ARM_ACCEL) -> tuple[tuple[float, float, float], ...]:
     """The open-loop joint torques of :func:`fast_arm_inputs` per joint: ``(fraction of the
     torque limit, frequency in Hz, phase in rad)``.
 
     A two-joint arm (the paper's) keeps ``PAPER_ARM_FORCING``. Any other arm: joint k (from 0)
     at ``6 + 0.5 k`` Hz with phase ``0.4 k``, above the arms' pendulum frequencies (~1-3 Hz),
-    with amplitude ``ARM_ACCEL * M_kk`` (``M`` the fixed-base mass matrix at the open-loop start,
-    load included), at most 95 % of the limit: every joint is driven to about the same angular
-    acceleration whatever its inertia, as fast as the paper arm's link 2. (A fraction of the
-    torque limit instead whips the light wrist of ``octo-6dof``, whose servos are strong for
-    their links, past 500 rad/s, where no 2 ms step integrates anything.)"""
+    with amplitude ``accel * M_kk`` (``M`` the fixed-base mass matrix at the open-loop start, load
+    included), at most 95 % of the limit: every joint is driven to about the same angular
+    acceleration ``accel`` (rad/s^2) whatever its inertia. (A fraction of the torque limit instead
+    whips the light wrist of ``octo-6dof``, whose servos are strong for their links, past
+    500 rad/s, where no 2 ms step integrates anything.)"""
     from aeromanip.model.chain import KIN_SIZE, chain_fk, chain_mass_matrix
 
     nj = n_joints_of(par)
@@ -169,7 +169,7 @@ def arm_forcing(par: np.ndarray) -> tuple[tuple[float, float, float], ...]:
     chain_mass_matrix(kin, M)
     diag = M[: nj * nj].reshape(nj, nj).diagonal() if nj else np.zeros(0)
     return tuple(
-        (min(ARM_ACCEL * float(diag[k]) / float(lim[k]), 0.95), 6.0 + 0.5 * k, 0.4 * k) for k in range(nj)
+        (min(accel * float(diag[k]) / float(lim[k]), 0.95), 6.0 + 0.5 * k, 0.4 * k) for k in range(nj)
     )
 
 
