@@ -495,13 +495,14 @@ def vehicle_runs(name: str):
 
 
 @cache
-def vehicle_floor(name: str, dt: float = 0.0005):
+def vehicle_floor(name: str, dt: float = 0.001):
     """As :func:`model_floor` for a shipped vehicle: the same RK4 scheme around MuJoCo's and our
     derivative (largest gap over the first 0.5 s and over the run), and the round-off floor as the
     largest of two samples of amplified round-off, MuJoCo's derivative against ours and ours
     against ours started one ulp away in every state component (no closed forms exist for these
     vehicles; a one-ulp start is the size of the round-off the two derivatives differ by), and of
-    the integrators' own accumulated rounding (below)."""
+    the integrators' own accumulated rounding (below). At ``dt`` = 1 ms (half the paper's cost):
+    the amplification of round-off is the trajectory's sensitivity, the same at 0.5 ms."""
     pl = vehicle_plant(name, dt)
     par, nj = pl.par, pl.n_joints
     x0 = C.tumbling_initial_state(par)
@@ -530,7 +531,8 @@ def vehicle_floor(name: str, dt: float = 0.0005):
     # so two RK4 implementations drift apart by ~sqrt(n) eps |q| (a random walk) even where
     # nothing amplifies it (a bare quadrotor's body rate obeys the same decoupled ODE in both)
     mags = _magnitudes(vehicle_runs(name)[1], nj)
-    drift = {q: np.sqrt(n) * np.finfo(float).eps * mags[q] for q in whole}
+    n_fine = int(round(duration / DTS[-1]))  # the finest run's steps
+    drift = {q: np.sqrt(n_fine) * np.finfo(float).eps * mags[q] for q in whole}
     floor = {q: max(whole[q], kicked[q], drift[q]) for q in whole}
     print(f"\n    floor samples of {name}: MuJoCo vs ours {fmt(whole)}")
     print(f"    ours vs ours one ulp away {fmt(kicked)}")
@@ -560,7 +562,7 @@ def test_every_vehicle_same_scheme_on_both_derivatives_agrees_to_round_off(name)
     the whole run (1e-7), i.e. at every stage state, not only at sampled ones."""
     first, whole, floor = vehicle_floor(name)
     mags = _magnitudes(vehicle_runs(name)[1], vehicle_plant(name).n_joints)
-    print(f"\n(d) same RK4 scheme on both derivatives, {name}, dt 0.5 ms:")
+    print(f"\n(d) same RK4 scheme on both derivatives, {name}, dt 1 ms:")
     print(f"    max gap over 0.5 s: {fmt(first)}")
     print(f"    max gap over {VEHICLE_RUN[name][0]:.0f} s: {fmt(whole)}")
     print(f"    round-off floor: {fmt(floor)}")
