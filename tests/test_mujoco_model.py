@@ -1,5 +1,7 @@
-"""The MJCF model and the MuJoCo plant wrapper: conventions, geometry, mass properties, the
-inertia epsilon, and the grasp weld."""
+"""The MuJoCo plant wrapper (its MjSpec model of the paper vehicle) and the hand-written MJCF
+oracle: conventions, geometry, mass properties, the inertia epsilon, and the grasp weld. (The
+MjSpec model equals the MJCF: tests/test_mujoco_vehicle.py; every other vehicle:
+tests/test_mujoco_crosscheck.py (d).)"""
 
 from __future__ import annotations
 
