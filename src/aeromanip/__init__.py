@@ -26,6 +26,7 @@ _EXPORTS = {
     "load_scenario": "aeromanip.scenarios.loader",
     "run_scenario": "aeromanip.runner",
     "RunResult": "aeromanip.runner",
+    "Simulator": "aeromanip.simulator",
     "write_run": "aeromanip.io.results",
     "load_timeseries": "aeromanip.io.results",
 }

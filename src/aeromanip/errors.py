@@ -34,3 +34,7 @@ class CampaignError(AeromanipError):
 
 class ResultsError(AeromanipError):
     """Reading or writing a result folder failed (one line)."""
+
+
+class SimulatorError(AeromanipError):
+    """A simulator used out of order (stepping a finished run) or a controller's bad command (one line)."""
