@@ -54,7 +54,7 @@ def resolve(
 
 
 def run_scenario(
-    scenario: str | Scenario,
+    scenario: str | Path | Scenario,
     controller: str | None = None,
     config: str | Path | Config | None = None,
     overrides: Sequence[str] = (),
@@ -67,7 +67,9 @@ def run_scenario(
     ``plant`` (``paper``, ``full``, ``mujoco``) with sensor noise and wind from the config;
     ``controller=None`` takes ``control.controller``; ``seed`` overrides ``simulation.seed``;
     ``vehicle``: a shipped vehicle name or a vehicle file (None: the paper's); ``config``: a
-    ``--config`` file or a :class:`Config`. The run is built by
+    ``--config`` file or a :class:`Config` (then it is the vehicle: ``vehicle`` only picks the
+    scenario's per-vehicle table). To step a run from Python, or run a controller of one's own,
+    use :class:`aeromanip.Simulator`. The run is built by
     :func:`aeromanip.sim.assemble.assemble_run`, as in batches and campaigns."""
     if controller is not None and controller not in CONTROLLER_KINDS:
         raise ConfigError(f"controller '{controller}': unknown (known: {', '.join(CONTROLLER_KINDS)})")
