@@ -47,6 +47,11 @@ def vee(S: np.ndarray) -> np.ndarray:
     return np.array([S[2, 1], S[0, 2], S[1, 0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of 3-vectors (np.cross costs far more on arrays this small)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def hat(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
@@ -85,7 +90,7 @@ class GeometricAttitude:
         RtRd = R.T @ Rd
         e_R = 0.5 * vee(Rd.T @ R - R.T @ Rd)
         e_W = W - RtRd @ Wd
-        M = -self.k_R * e_R - self.k_Omega * e_W + np.cross(W, J @ W) - J @ (hat(W) @ RtRd @ Wd - RtRd @ Wd_dot)
+        M = -self.k_R * e_R - self.k_Omega * e_W + cross(W, J @ W) - J @ (hat(W) @ RtRd @ Wd - RtRd @ Wd_dot)
         if self.arm_feedforward:
             M = M - reference.arm_torque  # the arm's gravity torque about O_h (the paper's Eq. 8)
         return Wrench(force=(0.0, 0.0, reference.f_tot), torque=M, q_track=reference.q_d)
