@@ -1,0 +1,131 @@
+"""Train a PPO hover policy on ``aeromanip/Hover-v0`` with Stable-Baselines3 (not run in CI).
+
+Needs the ``train`` extra (``pip install 'aeromanip[train]'``: stable-baselines3 and torch; the
+CPU build of torch is enough). The agent flies the paper's hexacopter with the attitude-level
+action (collective thrust and desired roll, pitch, yaw, tracked by the built-in backstepping law;
+the arm holds its stowed pose) through the take-off ramp and the hold at (0, 0, 1) m.
+
+The compiled vector env steps all envs in one call; its ``SAME_STEP`` autoreset is what SB3
+expects, so the adapter below only reshapes the infos. At the end it evaluates the deterministic
+policy on a fresh seed and prints the hover error over the hold (5-10 s) next to the action that
+only holds the weight level (a = 0), as JSON on the last line.
+
+    python examples/train_hover.py --timesteps 1000000 --num-envs 64
+
+Measured (2026-12-15, the shared 2-core machine at load 7-10, torch CPU 2.x, SB3 2.9.2, 64 envs at
+50 Hz): 1,000,000 timesteps took 1392 s of training wall time (600-800 env-steps/s including the
+PPO updates). **The policy did not learn to hover in that budget**: on a fresh seed the
+deterministic policy drifts away (RMS position error over 5-10 s 4.5 m, max 5.1 m, tilt under
+2 deg, return -906), worse than the zero action (which holds the weight level at the start
+height: 0.75 m below the hover point, return 218). Not yet tried: observation and reward
+normalisation (SB3's VecNormalize), a smaller ``simulation.box`` so that flying away terminates,
+more timesteps, tuned PPO settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecEnv
+
+from aeromanip.envs import AeromanipEnv, AeromanipVectorEnv
+
+
+class SB3VecEnv(VecEnv):
+    """Stable-Baselines3's VecEnv interface over :class:`AeromanipVectorEnv` (SAME_STEP autoreset)."""
+
+    def __init__(self, venv: AeromanipVectorEnv, seed: int = 0) -> None:
+        self.venv = venv
+        self._seed = seed
+        self._actions: np.ndarray | None = None
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+    def reset(self) -> np.ndarray:
+        obs, _ = self.venv.reset(seed=self._seed)
+        self._seed += self.num_envs  # the next reset() draws other episodes
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.clip(actions, -1.0, 1.0)
+
+    def step_wait(self):
+        obs, rew, term, trunc, info = self.venv.step(self._actions)
+        dones = term | trunc
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = info["final_obs"][i]
+            infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+        return obs, rew.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv, attr_name)] * self.num_envs
+
+    def set_attr(self, attr_name, value, indices=None):
+        raise NotImplementedError
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        raise NotImplementedError
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * self.num_envs
+
+    def seed(self, seed=None):
+        self._seed = 0 if seed is None else seed
+        return [self._seed + i for i in range(self.num_envs)]
+
+
+def hover_error(policy, seed: int, control_rate: float) -> dict:
+    """RMS and max position error (m) over the hold, 5 s to the end, of one episode; tilt in deg."""
+    env = AeromanipEnv("hover", control_rate=control_rate)
+    obs, _ = env.reset(seed=seed)
+    errs, tilts, t, ret = [], [], 0.0, 0.0
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        ret += r
+        t = info["time"]
+        x = env.state
+        if t >= 5.0:
+            errs.append(np.linalg.norm(x[0:3] - np.array([0.0, 0.0, 1.0])))
+            tilts.append(np.degrees(2 * np.arcsin(min(1.0, np.hypot(x[7], x[8])))))
+        if term or trunc:
+            break
+    e = np.array(errs) if errs else np.array([np.inf])
+    return {"terminated": bool(term), "time": t, "return": ret, "rms_error_m": float(np.sqrt(np.mean(e**2))),
+            "max_error_m": float(e.max()), "max_tilt_deg": float(max(tilts) if tilts else np.nan)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timesteps", type=int, default=1_000_000)
+    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--control-rate", type=float, default=50.0, help="Hz (50: 500 steps per 10 s episode)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--save", default=None, help="where to save the policy (zip)")
+    args = ap.parse_args()
+
+    venv = AeromanipVectorEnv(args.num_envs, "hover", control_rate=args.control_rate,
+                              autoreset_mode=AutoresetMode.SAME_STEP)
+    model = PPO("MlpPolicy", SB3VecEnv(venv, args.seed), n_steps=256, batch_size=4096, n_epochs=5, gamma=0.99,
+                gae_lambda=0.95, learning_rate=3e-4, ent_coef=0.0, clip_range=0.2,
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0}, seed=args.seed, verbose=1)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=args.timesteps)
+    wall = time.perf_counter() - t0
+    if args.save:
+        model.save(args.save)
+    learned = hover_error(lambda o: model.predict(o, deterministic=True)[0], 12345, args.control_rate)
+    level = hover_error(lambda o: np.zeros(4, dtype=np.float32), 12345, args.control_rate)
+    print(json.dumps({"timesteps": args.timesteps, "num_envs": args.num_envs, "train_wall_s": round(wall, 1),
+                      "learned": learned, "zero_action": level}))
+
+
+if __name__ == "__main__":
+    main()
