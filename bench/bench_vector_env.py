@@ -35,16 +35,19 @@ def _median_rate(step, n_steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_compiled(task: str, action: str, n_envs: int, n_steps: int, repeats: int) -> dict:
+def bench_compiled(task: str, action: str, n_envs: int, n_steps: int, repeats: int, threads: int) -> dict:
     from aeromanip.envs import AeromanipVectorEnv, kernels
 
+    numba.set_num_threads(threads)
     venv = AeromanipVectorEnv(n_envs, task, action=action)
     venv.reset(seed=0)
     a = np.zeros(venv.action_space.shape, dtype=np.float32)
     if action == "rotor":
         a[:] = venv.setup.rows["est"][kernels.E_A_HOVER : kernels.E_A_HOVER + venv.setup.n_rot]  # hover thrusts
     rate = _median_rate(lambda: venv.step(a), n_steps, repeats)
-    return {"engine": "aeromanip vector env (prange)", "task": task, "action": action, "num_envs": n_envs,
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    engine = f"aeromanip vector env (prange, {threads} thread{'s' if threads > 1 else ''})"
+    return {"engine": engine, "task": task, "action": action, "num_envs": n_envs,
             "env_steps_per_s": rate * n_envs, "physics_steps_per_s": rate * n_envs * venv.setup.period}
 
 
@@ -116,7 +119,11 @@ def main() -> None:
     args = ap.parse_args()
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     print("load before:", os.getloadavg())
-    rows = [bench_compiled(args.task, act, args.num_envs, args.steps, args.repeats) for act in ("attitude", "rotor")]
+    n_threads = numba.get_num_threads()
+    rows = [bench_compiled(args.task, act, args.num_envs, args.steps, args.repeats, n_threads)
+            for act in ("attitude", "rotor")]
+    if n_threads > 1:  # the prange's scaling
+        rows.append(bench_compiled(args.task, "attitude", args.num_envs, args.steps, args.repeats, 1))
     rows.append(bench_sync(args.task, "attitude", args.sync_envs, args.sync_steps, args.repeats))
     if args.rotorpy_python:
         rows.append(bench_rotorpy(args.rotorpy_python, args.rotorpy_envs, args.rotorpy_steps, args.repeats,
