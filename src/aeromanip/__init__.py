@@ -48,6 +48,7 @@ __all__ = [
     "RunResult",
     "write_run",
     "load_timeseries",
+    "Simulator",
 ]
 
 if TYPE_CHECKING:  # type checkers and IDEs see the real objects; at run time they load lazily
@@ -57,6 +58,7 @@ if TYPE_CHECKING:  # type checkers and IDEs see the real objects; at run time th
     from aeromanip.model.properties import MassProperties, mass_properties
     from aeromanip.runner import RunResult, run_scenario
     from aeromanip.scenarios.loader import load_scenario
+    from aeromanip.simulator import Simulator
 
 
 def __getattr__(name: str) -> Any:

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from aeromanip.control.layout import CONTROLLER_STATE, GAINS, REFERENCE
+from aeromanip.control.protocol import COMMAND, CONTROL_INPUT
 from aeromanip.layout import Layout
 from aeromanip.model.layout import DISTURBANCE, FIXED, PARAMS, STATE
 from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
@@ -28,6 +29,8 @@ LAYOUTS: tuple[tuple[str, Layout], ...] = (
     ("aeromanip.sim.layout", REFERENCE),
     ("aeromanip.sim.layout", LOG_ROW),
     ("aeromanip.sim.layout", WORK),
+    ("aeromanip.control.protocol", CONTROL_INPUT),
+    ("aeromanip.control.protocol", COMMAND),
 )
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "layouts.md"
