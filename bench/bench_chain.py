@@ -2,9 +2,9 @@
 
 Prints the median (over repeated runs) of ns per evaluation of what ``paper_derivative`` evaluates
 of the arm (positions, partials, J_tot, J_dot omega, tau_arm, M, bias): the closed forms; the
-general functions called one by one; ``chain_paper_terms`` (one pass; the paper arm is planar, so
-its planar path); and ``chain_paper_terms`` on the same arm packed without the coordinate-axis
-flags (the general path). Then the paper derivative with the closed forms
+general functions called one by one; ``chain_plant_terms`` (one pass; the paper arm is planar, so
+its planar fast path); and ``chain_plant_terms`` on the same arm packed without the coordinate-axis
+flags (the general path, ``chain_paper_terms``). Then the paper derivative with the closed forms
 (``oracle_paper_derivative``, the same rotor wrench) and the compiled one (``paper_derivative``);
 the floating-base assemble + solve; and the same for a 6-joint arm. Each timed function loops
 inside compiled code (the angles change every call, so nothing is hoisted) and returns a checksum.
@@ -86,7 +86,7 @@ def fused_arm_terms(chain, g, m_load, th0, thd, w, q, kin, fs, M, b, reps):
     base = th[0]
     for i in range(reps):
         th[0] = base + 1e-7 * i
-        J, h, jdw = C.chain_paper_terms(chain, th, thd, w, gb, m_load, kin, M, b, fs)
+        J, h, jdw = C.chain_plant_terms(chain, th, thd, w, gb, m_load, kin, M, b, fs)
         tau_arm = cross(h, gb)
         s += J[1][2] + tau_arm[0] + jdw[1] + M[1] + b[0] + b[1 % b.size] + M[0] + M[M.size - 1]
     th[0] = base
@@ -193,7 +193,7 @@ def main() -> None:
     t_fg = median_ns(fused_arm_terms, ch_gen, g, m_load, th, thd, w, q, kin, fs, M[:4], b[:2], REPS)
     t_fu = median_ns(fused_arm_terms, ch, g, m_load, th, thd, w, q, kin, fs, M[:4], b[:2], REPS)
     print(f"paper arm terms   closed forms {t_c:8.1f}   separate calls {t_g:8.1f} ({t_g / t_c:.2f}x)   "
-          f"chain_paper_terms general {t_fg:8.1f} ({t_fg / t_c:.2f}x)   planar {t_fu:8.1f} ({t_fu / t_c:.2f}x)")
+          f"chain_plant_terms general {t_fg:8.1f} ({t_fg / t_c:.2f}x)   planar {t_fu:8.1f} ({t_fu / t_c:.2f}x)")
 
     n_rot = int(par[L.P_N_ROT])
     x = np.zeros(L.state_size(n_rot, 2))

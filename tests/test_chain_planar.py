@@ -1,8 +1,17 @@
-"""The planar-chain fast path of model/chain.py (all joint axes +-e_i, identity origin rotations:
-the paper arm, quad-hook) against the general path on the same chain: chain_paper_terms' every
-output (kin, M, b = C thd + G, the subtree forces, J_dot omega, J_arm, m_arm zeta) to 1e-12, on
-random planar chains with n = 1..5, any of the three axes with mixed signs, out-of-plane joint
-origins and CoMs, full link inertias, pivot and tip offsets, a load on any link."""
+"""The planar-chain fast paths of model/chain.py (all joint axes +-e_x, identity origin rotations:
+the paper arm, quad-hook, hexa-tilted) against the general path on the same chain, on random
+planar chains with n = 1..5, mixed axis signs, out-of-plane joint origins and CoMs, full link
+inertias, pivot and tip offsets, a load on any link:
+
+* chain_plant_terms (the paper plant's pass): J_arm, m_arm zeta, J_dot omega, M, b = C thd + G;
+* chain_planar_inertia (the attitude law's model): J_arm, m_arm zeta, J_dot;
+* the controller's rotational_model and arm_update (computed torque) with and without the flags.
+
+Tolerance 1e-12 relative to each quantity's scale (test_chain.close): the fast path computes link
+frames from the cumulative angle (one sin/cos of phi_k) where the general path multiplies rotation
+matrices, and it sums J_dot per link rather than per joint, so the two agree to round-off only; a
+wrong term is off by far more. Chains about e_y / e_z take the general path (checked too).
+"""
 
 from __future__ import annotations
 
@@ -88,3 +97,95 @@ def test_planar_paper_terms_equal_the_general_path(n: int) -> None:
         close(out[0][3], fs_ref)
         close(out[0][4], C.chain_inertia_rate_times(kin_ref, thd, w))
         close(out[0][0], kin_ref[: C.kin_size(n_)])
+
+
+def _random_case(rng, n, axis, trial):
+    ch = C.pack_chain(random_planar_chain(rng, n, axis)) if trial % 5 else random_paper(rng)[2]
+    n_ = int(ch[C.C_N])
+    th, thd = rng.uniform(-np.pi, np.pi, n_), rng.normal(0.0, 2.0, n_)
+    w, gb = tuple(rng.normal(size=3)), tuple(rng.normal(0.0, 5.0, 3))
+    m_load = rng.choice([0.0, rng.uniform(0.0, 0.5)])
+    return ch, n_, th, thd, w, gb, m_load
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_plant_terms_fast_path_equals_the_general_path(n: int) -> None:
+    rng = np.random.default_rng(200 + n)
+    for trial in range(30):
+        axis = 0 if trial % 3 else int(rng.integers(1, 3))  # mostly e_x (the fast path), some e_y / e_z
+        ch, n_, th, thd, w, gb, m_load = _random_case(rng, n, axis, trial)
+        if trial % 5 == 0:
+            axis = 0  # the paper arm
+        gen = general_packing(ch)
+        assert (C.chain_planar_axis(ch) == 0) == (axis == 0)
+        out = []
+        for chain in (ch, gen):
+            kin, M, b, fs = np.zeros(C.KIN_SIZE), np.full(n_ * n_, np.nan), np.full(n_, np.nan), np.zeros(6 * n_)
+            J_arm, h_arm, jdw = C.chain_plant_terms(chain, th, thd, w, gb, m_load, kin, M, b, fs)
+            out.append((np.array(J_arm), np.array(h_arm), np.array(jdw), M, b))
+        for a, ref in zip(out[0], out[1], strict=True):
+            close(a, ref)
+        # and the general path against the separate calls (each pinned to the closed forms in test_chain)
+        kin_ref = fk(gen, th, m_load)
+        M_ref, b_ref, fs_ref = np.zeros(n_ * n_), np.zeros(n_), np.zeros(6 * n_)
+        C.chain_mass_matrix(kin_ref, M_ref)
+        C.chain_bias(kin_ref, thd, gb, fs_ref, b_ref)
+        close(out[1][3], M_ref)
+        close(out[1][4], b_ref)
+        close(out[1][2], C.chain_inertia_rate_times(kin_ref, thd, w))
+        close(out[1][0], C.chain_inertia(kin_ref))
+        close(out[1][1], C.chain_first_moment(kin_ref))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_planar_inertia_equals_the_subtree_formula(n: int) -> None:
+    rng = np.random.default_rng(300 + n)
+    for trial in range(30):
+        ch, n_, th, thd, _w, _gb, m_load = _random_case(rng, n, 0, trial)
+        assert C.chain_planar_axis(ch) == 0
+        J_arm, h_arm, Jdot = (np.array(v) for v in C.chain_planar_inertia(ch, th, thd, m_load))
+        kin = fk(general_packing(ch), th, m_load)
+        close(J_arm, C.chain_inertia(kin))
+        close(h_arm, C.chain_first_moment(kin))
+        Jdot_ref = sum(thd[j] * np.array(C.chain_inertia_partial(kin, j)) for j in range(n_))
+        close(Jdot, Jdot_ref)
+        assert np.array_equal(Jdot, Jdot.T)  # built symmetric
+
+
+def test_controller_fast_paths_equal_the_general_path() -> None:
+    """rotational_model (J_tot, J_dot, tau_arm) and arm_update's computed torque on the paper vehicle's
+    controller model, with the chain's flags (fast path) and without (general path), random states."""
+    from aeromanip.config.loader import load_config
+    from aeromanip.control.controller import N_CONTROL_WS, arm_update, make_controller_state, rotational_model
+    from aeromanip.control.gains import build_cpar
+    from aeromanip.model import layout as L
+    from aeromanip.model.params import build_params
+    from helpers import random_unit_quats
+
+    cfg = load_config()
+    rng = np.random.default_rng(7)
+    mpar = build_params(cfg)
+    cpar = build_cpar(cfg)
+    mgen = mpar.copy()
+    mgen[L.P_CHAIN : L.P_CHAIN + C.CHAIN_SIZE] = general_packing(mpar[L.P_CHAIN : L.P_CHAIN + C.CHAIN_SIZE])
+    assert C.chain_planar_axis(mpar[L.P_CHAIN :]) == 0 and C.chain_planar_axis(mgen[L.P_CHAIN :]) == -1
+    nj = L.n_joints(mpar)
+    wp_t = np.array([0.0, 1.0, 2.0])
+    for q in random_unit_quats(rng, 20):
+        y = np.zeros(L.state_size(int(mpar[L.P_N_ROT]), nj))
+        y[L.X_Q : L.X_Q + 4] = q
+        y[L.X_W : L.X_W + 3] = rng.normal(size=3)
+        y[L.X_TH : L.X_TH + 2 * nj] = rng.uniform(-2.0, 2.0, 2 * nj)
+        wp = rng.uniform(-1.5, 1.5, (3, nj))
+        m_load = rng.choice([0.0, 0.3])
+        t = rng.uniform(0.0, 2.0)
+        res = []
+        for mp in (mpar, mgen):
+            mp[L.P_M_LOAD] = m_load
+            J, Jdot, tau_arm = rotational_model(y, mp, np.zeros(N_CONTROL_WS))
+            tau_j = np.zeros(nj)
+            cst = make_controller_state()
+            arm_update(t, y, wp_t, wp, mp, cpar, cst, tau_j, np.zeros(N_CONTROL_WS))
+            res.append((np.array(J), np.array(Jdot), np.array(tau_arm), tau_j, cst))
+        for a, ref in zip(res[0], res[1], strict=True):
+            close(a, ref)

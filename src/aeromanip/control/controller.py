@@ -67,8 +67,12 @@ from aeromanip.model.chain import (
     chain_gravity_torque,
     chain_inertia,
     chain_inertia_partial,
+    chain_planar_axis,
+    chain_planar_inertia,
+    chain_plant_terms,
+    chain_torque_sat,
 )
-from aeromanip.model.full_plant import FW_KIN, FW_M, FW_R, WS_FULL, assemble
+from aeromanip.model.full_plant import FW_FS, FW_KIN, FW_M, FW_R, WS_FULL, assemble
 from aeromanip.model.layout import (
     MAX_JOINTS,
     MAX_ROTORS,
@@ -161,11 +165,20 @@ def rotational_model(y: np.ndarray, mpar: np.ndarray, ws: np.ndarray):
     """The controller's model of the paper's rotational dynamics at the measurement ``y``:
     ``(J_tot, J_dot, tau_arm)`` (Eq. 6, 8, 11-12 corrected, any arm), from its parameters
     ``mpar``: ``J_tot = J_h + chain_inertia``, ``J_dot = sum_j thd_j dJ_tot/dtheta_j`` (the subtree
-    formula), ``tau_arm = m_arm zeta x g_body``. Fills the chain kinematics at ``ws[FW_KIN:]``."""
+    formula), ``tau_arm = m_arm zeta x g_body``. A planar arm about ``e_x`` (the paper's) takes
+    :func:`~aeromanip.model.chain.chain_planar_inertia` (one pass, the same quantities to round-off);
+    any other fills the chain kinematics at ``ws[FW_KIN:]``."""
     nj = n_joints(mpar)
     xthd = X_TH + nj
+    chain = mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE]
+    g = mpar[P_G]
+    if chain_planar_axis(chain) == 0:
+        J_arm, h_arm, Jdot = chain_planar_inertia(chain, y[X_TH:xthd], y[xthd : xthd + nj], mpar[P_M_LOAD])
+        R = rotmat(quat(y, X_Q))
+        return (mat_add(mat_from_array(mpar, P_J_HEXA), J_arm), Jdot,
+                cross(h_arm, (-g * R[2][0], -g * R[2][1], -g * R[2][2])))
     kin = ws[FW_KIN : FW_KIN + KIN_SIZE]
-    chain_fk(mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE], y[X_TH:xthd], mpar[P_M_LOAD], kin)
+    chain_fk(chain, y[X_TH:xthd], mpar[P_M_LOAD], kin)
     J = mat_add(mat_from_array(mpar, P_J_HEXA), chain_inertia(kin))
     z = (0.0, 0.0, 0.0)
     Jdot = (z, z, z)
@@ -174,7 +187,6 @@ def rotational_model(y: np.ndarray, mpar: np.ndarray, ws: np.ndarray):
         a = y[xthd + j]
         Jdot = (add(Jdot[0], scale(D[0], a)), add(Jdot[1], scale(D[1], a)), add(Jdot[2], scale(D[2], a)))
     R = rotmat(quat(y, X_Q))
-    g = mpar[P_G]
     tau_arm = chain_gravity_torque(kin, (-g * R[2][0], -g * R[2][1], -g * R[2][2]))
     return J, Jdot, tau_arm
 
@@ -326,7 +338,26 @@ def arm_update(
         r, rd, rdd = joint_reference(t, wp_t, wp_theta, k)
         cst[S_THDD_REF + k] = rdd
         tau_j[k] = rdd + kd * (rd - y[xthd + k]) + kp * (r - y[X_TH + k])  # commanded acceleration
-    computed_torque(y, mpar, tau_j, tmp)
+    chain = mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE]
+    if chain_planar_axis(chain) != 0:
+        computed_torque(y, mpar, tau_j, tmp)
+        return
+    # a planar arm about e_x (the paper's): computed_torque's tau = M v + C thd + G, saturated, with M
+    # and the bias from the plant's planar pass (the same quantities to round-off, a test checks it)
+    R = rotmat(quat(y, X_Q))
+    g = mpar[P_G]
+    M = tmp[FW_M : FW_M + nj * nj]
+    b = tmp[FW_R : FW_R + nj]
+    z = (0.0, 0.0, 0.0)
+    chain_plant_terms(chain, y[X_TH:xthd], y[xthd : xthd + nj], z, (-g * R[2][0], -g * R[2][1], -g * R[2][2]),
+                      mpar[P_M_LOAD], tmp[FW_KIN : FW_KIN + KIN_SIZE], M, b, tmp[FW_FS : FW_FS + 6 * nj])
+    for i in range(nj):  # b += M v first: tau_j holds v until every row is done
+        s = 0.0
+        for k in range(nj):
+            s += M[i * nj + k] * tau_j[k]
+        b[i] += s
+    for i in range(nj):
+        tau_j[i] = chain_torque_sat(chain, i, b[i])
 
 
 @entry

@@ -17,9 +17,11 @@ One evaluation at a state:
    formula), the end-effector Jacobian, the fixed-base ``M(theta)`` (CRBA) and bias
    ``C thd + G`` (RNEA at zero joint acceleration), and the exact floating-base mass matrix and
    right-hand side in :mod:`aeromanip.model.full_plant`'s convention.
-3. :func:`chain_paper_terms` does 1-2 in one pass for the paper plant; a planar chain (every axis
-   exactly ``+-e_i``, every origin rotation exactly the identity, :func:`chain_planar_axis` from
-   the packed per-joint flags) takes a scalar planar recursion there with the same results.
+3. :func:`chain_paper_terms` does 1-2 in one pass; the paper plant calls :func:`chain_plant_terms`,
+   which for a planar chain about ``e_x`` (every axis exactly ``+-e_x``, every origin rotation exactly
+   the identity, :func:`chain_planar_axis` from the packed per-joint flags: the paper arm) takes a
+   scalar planar recursion with the same results that keeps only what it reads (no ``kin``), and the
+   attitude law's model has :func:`chain_planar_inertia` (``J_arm``, ``h_arm``, ``J_dot``, one pass).
 
 All in body axes about O_h, SI. Joint ``j``'s motion, as a spatial motion vector at O_h, is
 ``s_j = (a_j, t_j)``: a point ``r`` of the subtree moves with ``a_j x r + t_j`` per rad. A body's
@@ -667,44 +669,12 @@ def chain_bias(kin: np.ndarray, thd, g_body: Vec3, fs: np.ndarray, b: np.ndarray
 
 
 @kernel
-def _to_local(v: Vec3, i: int) -> Vec3:
-    """Body components -> the planar path's local ``(e_i, e_{i+1}, e_{i+2})`` (cyclic, right-handed)."""
-    if i == 0:
-        return v
-    if i == 1:
-        return (v[1], v[2], v[0])
-    return (v[2], v[0], v[1])
-
-
-@kernel
-def _to_body(v: Vec3, i: int) -> Vec3:
-    """Inverse of :func:`_to_local`."""
-    if i == 0:
-        return v
-    if i == 1:
-        return (v[2], v[0], v[1])
-    return (v[1], v[2], v[0])
-
-
-@kernel
-def _mat_to_local(A: Mat3, i: int) -> Mat3:
-    """``P A P^T``: rows and columns permuted as :func:`_to_local`."""
-    r = _to_local(A, i)
-    return (_to_local(r[0], i), _to_local(r[1], i), _to_local(r[2], i))
-
-
-@kernel
-def _mat_to_body(A: Mat3, i: int) -> Mat3:
-    """Inverse of :func:`_mat_to_local`."""
-    r = _to_body(A, i)
-    return (_to_body(r[0], i), _to_body(r[1], i), _to_body(r[2], i))
-
-
-@kernel
 def chain_planar_axis(chain: np.ndarray) -> int:
     """``i`` when every joint axis is exactly ``+-e_i`` and every origin rotation exactly the identity
     (the packed per-joint flags, found at packing): then ``R_k = Rot(e_i, phi_k)`` with the cumulative
-    angle ``phi_k = sum_{j<=k} sign_j theta_j`` and the planar path applies; else -1 (also without an arm)."""
+    angle ``phi_k = sum_{j<=k} sign_j theta_j``; else -1 (also without an arm). The planar fast paths
+    (:func:`chain_plant_terms`, :func:`chain_planar_inertia`) take ``i = 0`` (axes ``+-e_x``: the paper
+    arm, quad-hook, hexa-tilted); other chains take the general path."""
     n = int(chain[C_N])
     if n == 0:
         return -1
@@ -719,79 +689,95 @@ def chain_planar_axis(chain: np.ndarray) -> int:
 
 
 @kernel
-def _planar_paper_terms(
-    chain: np.ndarray, i: int, th, thd, w: Vec3, g_body: Vec3, m_load: float, kin: np.ndarray, M: np.ndarray,
-    b: np.ndarray, fs: np.ndarray
-) -> tuple[Mat3, Vec3, Vec3]:
-    """:func:`chain_paper_terms` for a planar chain (:func:`chain_planar_axis` ``= i``), the same results.
+def _planar_link(chain: np.ndarray, k: int, o: Vec3, cp: float, sp: float, phi: float, th_k: float):
+    """Link ``k`` of a planar chain about ``e_x`` (:func:`chain_planar_axis` ``= 0``) from the parent's
+    joint origin ``o`` and ``cos, sin`` of its angle ``phi`` (the root: ``o`` the pivot, angle 0):
+    ``(sign, o_k, phi_k, c, s, p_k, m_k, h_k, J_k)``, the link's joint origin, cumulative angle and its
+    cos/sin, CoM, mass, first moment and inertia about O_h (body axes), without the load.
 
-    In local axes ``(x, y, z) = (e_i, e_{i+1}, e_{i+2})`` link ``k`` turns about x by ``phi_k`` (one
-    sin/cos of the cumulative angle per joint), so ``a_k = (sign_k, 0, 0)``, ``t_k = o_k x a_k =
-    sign_k (0, o_z, -o_y)``, and ``R I R^T`` keeps ``I_xx``, turns ``(I_xy, I_xz)`` by ``phi`` and
-    the y-z block by the 2-D congruence. The base-at-rest RNEA has ``Vw = (omega, 0, 0)``,
+    ``R_k = Rot(e_x, phi_k)`` keeps ``I_xx``, turns ``(I_xy, I_xz)`` by ``phi`` and the y-z block by
+    the 2-D congruence: one sin/cos per joint; out-of-plane offsets and products of inertia are kept."""
+    bk = CHAIN_HEAD + k * CHAIN_STRIDE
+    sg = chain[bk + CJ_AXIS_SIGN]
+    xyz = vec3(chain, bk + CJ_XYZ)
+    o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
+    phi += sg * th_k
+    c = math.cos(phi)
+    s = math.sin(phi)
+    cl = vec3(chain, bk + CJ_COM)
+    m = chain[bk + CJ_MASS]
+    p = (o[0] + cl[0], o[1] + c * cl[1] - s * cl[2], o[2] + s * cl[1] + c * cl[2])
+    ib = bk + CJ_INERTIA
+    ixy = chain[ib + 1]
+    ixz = chain[ib + 2]
+    iyy = chain[ib + 4]
+    iyz = chain[ib + 5]
+    izz = chain[ib + 8]
+    cc = c * c
+    ss = s * s
+    cs = c * s
+    rxy = c * ixy - s * ixz
+    rxz = s * ixy + c * ixz
+    ryz = cs * (iyy - izz) + (cc - ss) * iyz
+    Jc = ((chain[ib], rxy, rxz), (rxy, cc * iyy - 2.0 * cs * iyz + ss * izz, ryz),
+          (rxz, ryz, ss * iyy + 2.0 * cs * iyz + cc * izz))
+    return sg, o, phi, c, s, p, m, scale(p, m), _sym_add(Jc, point_inertia(m, p))
+
+
+# per-link record of the planar plant pass (scratch ``rec``): what its backward pass reads
+PR_M = 0  # link mass (+ load on the tip link)
+PR_H = 1  # first moment about O_h (3)
+PR_J = 4  # inertia about O_h, upper triangle (6): xx, xy, xz, yy, yz, zz
+PR_SG = 10  # axis sign
+PR_T = 11  # (t_y, t_z) of t = o x a (t_x = 0)
+PR_F = 13  # the link force's components that meet the joint axes: n_x, f_y, f_z
+PR_STRIDE = 16
+PLANAR_REC_SIZE = MAX_JOINTS * PR_STRIDE
+
+
+@kernel
+def _planar_plant_terms(
+    chain: np.ndarray, th, thd, w: Vec3, g_body: Vec3, m_load: float, rec: np.ndarray, M: np.ndarray,
+    b: np.ndarray
+) -> tuple[Mat3, Vec3, Vec3]:
+    """:func:`chain_paper_terms`' ``(J_arm, h_arm, J_dot omega)``, ``M`` and ``b`` for a planar chain
+    about ``e_x`` (:func:`chain_planar_axis` ``= 0``), without filling ``kin`` or the subtree forces:
+    ``rec`` (``>= PLANAR_REC_SIZE``) keeps per link only what the backward pass reads.
+
+    Link ``k`` turns about x by ``phi_k`` (:func:`_planar_link`), so ``a_k = (sign_k, 0, 0)``,
+    ``t_k = o_k x a_k = sign_k (0, o_z, -o_y)``. The base-at-rest RNEA has ``Vw = (omega, 0, 0)``,
     ``Vv = (0, v_y, v_z)`` and ``Aw = Vw x a = 0`` exactly; ``Av = -g_body + (0, Av_y, Av_z)``: the
-    in-plane recursion is scalar, gravity's x component enters the out-of-plane force only. The
-    link forces, ``J_dot omega`` and the inertias keep their full 3-D terms (out-of-plane CoM
-    offsets and products of inertia act there); the CRBA column uses ``s_i . f`` with the zeros of
-    ``s_i`` dropped."""
+    in-plane recursion is scalar. Only ``n_x``, ``f_y``, ``f_z`` of a link force meet the joint
+    motions ``s_j = (a_j, t_j)``, so ``b_j = s_j . F_j`` needs those three. ``J_dot omega`` is summed per
+    link as in :func:`chain_paper_terms`; the CRBA column uses ``s_i . f`` with the zeros of ``s_i``
+    dropped. The arithmetic is the general path's with its exact zeros removed (a test checks the
+    outputs against it on random planar chains)."""
     n = int(chain[C_N])
     tip = int(chain[C_TIP])
-    kin[K_N] = n
-    kin[K_TIP] = tip
-    wl = _to_local(w, i)
-    gl = _to_local(g_body, i)
-    o = _to_local(vec3(chain, C_PIVOT), i)
-    tl = _to_local(vec3(chain, C_TIP_OFFSET), i)
+    o = vec3(chain, C_PIVOT)
     phi = 0.0
     cp = 1.0  # cos, sin of the parent's angle phi_{k-1} (the root frame: body axes)
     sp = 0.0
-    pee = (0.0, 0.0, 0.0)
     om = 0.0  # Vw = (om, 0, 0)
     vy = 0.0  # Vv = (0, vy, vz)
     vz = 0.0
-    avx = -gl[0]  # Av = (avx, avy, avz); Aw = 0
-    avy = -gl[1]
-    avz = -gl[2]
+    # Av = (-g_x, avy, avz), Aw = 0: gravity's x component enters only n_y, n_z and f_x, which no
+    # joint motion meets
+    avy = -g_body[1]
+    avz = -g_body[2]
     jx = 0.0
     jy = 0.0
     jz = 0.0
     for k in range(n):
-        bk = CHAIN_HEAD + k * CHAIN_STRIDE
-        sg = chain[bk + CJ_AXIS_SIGN]
-        xyz = _to_local(vec3(chain, bk + CJ_XYZ), i)
-        o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
-        phi += sg * th[k]
-        c = math.cos(phi)
-        s = math.sin(phi)
-        cl = _to_local(vec3(chain, bk + CJ_COM), i)
-        m = chain[bk + CJ_MASS]
-        p = (o[0] + cl[0], o[1] + c * cl[1] - s * cl[2], o[2] + s * cl[1] + c * cl[2])
-        Il = _mat_to_local(mat_from_array(chain, bk + CJ_INERTIA), i)
-        ixy = Il[0][1]
-        ixz = Il[0][2]
-        iyy = Il[1][1]
-        iyz = Il[1][2]
-        izz = Il[2][2]
-        cc = c * c
-        ss = s * s
-        cs = c * s
-        rxy = c * ixy - s * ixz
-        rxz = s * ixy + c * ixz
-        ryz = cs * (iyy - izz) + (cc - ss) * iyz
-        Jc = ((Il[0][0], rxy, rxz), (rxy, cc * iyy - 2.0 * cs * iyz + ss * izz, ryz),
-              (rxz, ryz, ss * iyy + 2.0 * cs * iyz + cc * izz))
-        h = scale(p, m)
-        J = _sym_add(Jc, point_inertia(m, p))
-        if k == tip:
+        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, k, o, cp, sp, phi, th[k])
+        if k == tip and m_load != 0.0:  # the load: a point mass at the end effector
+            tl = vec3(chain, C_TIP_OFFSET)
             pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
             m += m_load
             h = add(h, scale(pee, m_load))
             J = _sym_add(J, point_inertia(m_load, pee))
         ty = sg * o[2]
         tz = -sg * o[1]
-        _store_link(kin, k, _mat_to_body(((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c)), i), _to_body(o, i),
-                    _to_body((sg, 0.0, 0.0), i), _to_body((0.0, ty, tz), i), _to_body(p, i), m, _to_body(h, i),
-                    _mat_to_body(J, i))
         cp = c
         sp = s
         # RNEA forward, base at rest: V += s_k qd, A += (V x s_k) qd
@@ -801,63 +787,142 @@ def _planar_paper_terms(
         vz += tz * qd
         avy += (sg * vz - om * tz) * qd
         avz += (om * ty - sg * vy) * qd
-        # I V = (J Vw + h x Vv, m Vv - h x Vw); its x part never meets Vw = (om, 0, 0)
-        n1 = om * J[1][0] - h[0] * vz
-        n2 = om * J[2][0] + h[0] * vy
+        # f = (h x Av + Vw x IVn + Vv x IVf, m Av + Vw x IVf) with IVf = m Vv - h x Vw; n_x, f_y, f_z
         f1 = m * vy - om * h[2]
         f2 = m * vz + om * h[1]
-        # f = (h x Av + Vw x IVn + Vv x IVf, m Av + Vw x IVf)
-        fn = (h[1] * avz - h[2] * avy + vy * f2 - vz * f1, h[2] * avx - h[0] * avz - om * n2,
-              h[0] * avy - h[1] * avx + om * n1)
-        ff = (m * avx, m * avy - om * f2, m * avz + om * f1)
-        _store3(fs, 6 * k, _to_body(fn, i))
-        _store3(fs, 6 * k + 3, _to_body(ff, i))
+        r = k * PR_STRIDE
+        rec[r + PR_M] = m
+        _store3(rec, r + PR_H, h)
+        rec[r + PR_J] = J[0][0]
+        rec[r + PR_J + 1] = J[0][1]
+        rec[r + PR_J + 2] = J[0][2]
+        rec[r + PR_J + 3] = J[1][1]
+        rec[r + PR_J + 4] = J[1][2]
+        rec[r + PR_J + 5] = J[2][2]
+        rec[r + PR_SG] = sg
+        rec[r + PR_T] = ty
+        rec[r + PR_T + 1] = tz
+        rec[r + PR_F] = h[1] * avz - h[2] * avy + vy * f2 - vz * f1
+        rec[r + PR_F + 1] = m * avy - om * f2
+        rec[r + PR_F + 2] = m * avz + om * f1
         # dJ_k/dt w = Vw x (J w) - J (Vw x w) + 2 (h . Vv) w - h (Vv . w) - Vv (h . w)
-        Jw = matvec(J, wl)
+        Jw = matvec(J, w)
         hv = 2.0 * (h[1] * vy + h[2] * vz)
-        vw = vy * wl[1] + vz * wl[2]
-        hw = dot(h, wl)
-        jx += -om * (J[0][2] * wl[1] - J[0][1] * wl[2]) + hv * wl[0] - h[0] * vw
-        jy += -om * Jw[2] - om * (J[1][2] * wl[1] - J[1][1] * wl[2]) + hv * wl[1] - h[1] * vw - vy * hw
-        jz += om * Jw[1] - om * (J[2][2] * wl[1] - J[2][1] * wl[2]) + hv * wl[2] - h[2] * vw - vz * hw
-    _store3(kin, K_PEE, _to_body(pee, i))
+        vw = vy * w[1] + vz * w[2]
+        hw = dot(h, w)
+        jx += -om * (J[0][2] * w[1] - J[0][1] * w[2]) + hv * w[0] - h[0] * vw
+        jy += -om * Jw[2] - om * (J[1][2] * w[1] - J[1][1] * w[2]) + hv * w[1] - h[1] * vw - vy * hw
+        jz += om * Jw[1] - om * (J[2][2] * w[1] - J[2][1] * w[2]) + hv * w[2] - h[2] * vw - vz * hw
     mS = 0.0
-    hS = (0.0, 0.0, 0.0)
-    JS = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    Fn = (0.0, 0.0, 0.0)
-    Ff = (0.0, 0.0, 0.0)
-    for j in range(n - 1, -1, -1):  # subtree composites and forces in body axes, as chain_paper_terms
-        kb = KIN_HEAD + j * KIN_STRIDE
-        mS += kin[kb + KL_M]
-        hS = add(hS, vec3(kin, kb + KL_H))
-        JS = mat_add(JS, mat_from_array(kin, kb + KL_J))
-        kin[kb + KL_MS] = mS
-        _store3(kin, kb + KL_HS, hS)
-        _store9(kin, kb + KL_JS, JS)
-        sg = chain[CHAIN_HEAD + j * CHAIN_STRIDE + CJ_AXIS_SIGN]
-        t = vec3(kin, kb + KL_T)
-        Fn = add(Fn, vec3(fs, 6 * j))
-        Ff = add(Ff, vec3(fs, 6 * j + 3))
-        _store3(fs, 6 * j, Fn)
-        _store3(fs, 6 * j + 3, Ff)
-        b[j] = sg * Fn[i] + dot(t, Ff)
-        # CRBA column j, local axes: f = I_Sj s_j; only f_n,x and f_f,(y, z) meet s_i
-        hl = _to_local(hS, i)
-        tlj = _to_local(t, i)
-        cn0 = sg * JS[i][i] + hl[1] * tlj[2] - hl[2] * tlj[1]
-        cf1 = mS * tlj[1] - sg * hl[2]
-        cf2 = mS * tlj[2] + sg * hl[1]
-        M[j * n + j] = sg * cn0 + tlj[1] * cf1 + tlj[2] * cf2
+    h0 = 0.0
+    h1 = 0.0
+    h2 = 0.0
+    s00 = 0.0
+    s01 = 0.0
+    s02 = 0.0
+    s11 = 0.0
+    s12 = 0.0
+    s22 = 0.0
+    Fn = 0.0
+    Fy = 0.0
+    Fz = 0.0
+    for j in range(n - 1, -1, -1):  # subtree composites and forces, tip to root
+        r = j * PR_STRIDE
+        mS += rec[r + PR_M]
+        h0 += rec[r + PR_H]
+        h1 += rec[r + PR_H + 1]
+        h2 += rec[r + PR_H + 2]
+        s00 += rec[r + PR_J]
+        s01 += rec[r + PR_J + 1]
+        s02 += rec[r + PR_J + 2]
+        s11 += rec[r + PR_J + 3]
+        s12 += rec[r + PR_J + 4]
+        s22 += rec[r + PR_J + 5]
+        sg = rec[r + PR_SG]
+        ty = rec[r + PR_T]
+        tz = rec[r + PR_T + 1]
+        Fn += rec[r + PR_F]
+        Fy += rec[r + PR_F + 1]
+        Fz += rec[r + PR_F + 2]
+        b[j] = sg * Fn + (ty * Fy + tz * Fz)
+        # CRBA column j: f = I_Sj s_j; only f_n,x and f_f,(y, z) meet s_i
+        cn0 = sg * s00 + h1 * tz - h2 * ty
+        cf1 = mS * ty - sg * h2
+        cf2 = mS * tz + sg * h1
+        M[j * n + j] = sg * cn0 + ty * cf1 + tz * cf2
         for q in range(j):
-            ib = KIN_HEAD + q * KIN_STRIDE
-            ti = _to_local(vec3(kin, ib + KL_T), i)
-            v = chain[CHAIN_HEAD + q * CHAIN_STRIDE + CJ_AXIS_SIGN] * cn0 + ti[1] * cf1 + ti[2] * cf2
+            rq = q * PR_STRIDE
+            v = rec[rq + PR_SG] * cn0 + rec[rq + PR_T] * cf1 + rec[rq + PR_T + 1] * cf2
             M[q * n + j] = v
             M[j * n + q] = v
-    kin[K_MARM] = mS
-    _store3(kin, K_HARM, hS)
-    _store9(kin, K_JARM, JS)
-    return JS, hS, _to_body((jx, jy, jz), i)
+    return ((s00, s01, s02), (s01, s11, s12), (s02, s12, s22)), (h0, h1, h2), (jx, jy, jz)
+
+
+@kernel
+def chain_planar_inertia(chain: np.ndarray, th, thd, m_load: float) -> tuple[Mat3, Vec3, Mat3]:
+    """``(J_arm, h_arm, J_dot)`` of a planar chain about ``e_x`` (:func:`chain_planar_axis` ``= 0``):
+    ``J_tot - J_h`` (kg m^2), ``m_arm zeta`` (kg m) and ``J_dot = sum_j thd_j dJ_tot/dtheta_j``
+    (kg m^2/s), in one forward pass with no scratch: what the attitude law's model needs.
+
+    ``J_dot`` is summed per link: link ``k`` moves with ``V_k = (Vw, Vv) = sum_{j<=k} s_j thd_j``, so
+    ``dJ_k/dt = [Vw x] J_k - J_k [Vw x] + 2 (h_k . Vv) I - h_k Vv^T - Vv h_k^T`` (general-core.md's
+    subtree formula with the joint's ``(a, t)`` replaced by ``V_k``; the same sum over joints and
+    links, reordered). With ``Vw = (omega, 0, 0)`` and ``Vv = (0, v_y, v_z)`` most entries vanish."""
+    n = int(chain[C_N])
+    tip = int(chain[C_TIP])
+    o = vec3(chain, C_PIVOT)
+    phi = 0.0
+    cp = 1.0
+    sp = 0.0
+    om = 0.0
+    vy = 0.0
+    vz = 0.0
+    z3 = (0.0, 0.0, 0.0)
+    JA = (z3, z3, z3)
+    hA = z3
+    d00 = 0.0
+    d01 = 0.0
+    d02 = 0.0
+    d11 = 0.0
+    d12 = 0.0
+    d22 = 0.0
+    for k in range(n):
+        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, k, o, cp, sp, phi, th[k])
+        if k == tip and m_load != 0.0:
+            tl = vec3(chain, C_TIP_OFFSET)
+            pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+            h = add(h, scale(pee, m_load))
+            J = _sym_add(J, point_inertia(m_load, pee))
+        cp = c
+        sp = s
+        qd = thd[k]
+        om += sg * qd
+        vy += sg * o[2] * qd
+        vz += -sg * o[1] * qd
+        JA = _sym_add(JA, J)
+        hA = add(hA, h)
+        hv = 2.0 * (h[1] * vy + h[2] * vz)
+        d00 += hv
+        d01 += -om * J[0][2] - h[0] * vy
+        d02 += om * J[0][1] - h[0] * vz
+        d11 += -2.0 * om * J[1][2] + hv - 2.0 * h[1] * vy
+        d12 += om * (J[1][1] - J[2][2]) - (h[1] * vz + vy * h[2])
+        d22 += 2.0 * om * J[1][2] + hv - 2.0 * h[2] * vz
+    return JA, hA, ((d00, d01, d02), (d01, d11, d12), (d02, d12, d22))
+
+
+@kernel
+def chain_plant_terms(
+    chain: np.ndarray, th, thd, w: Vec3, g_body: Vec3, m_load: float, kin: np.ndarray, M: np.ndarray,
+    b: np.ndarray, fs: np.ndarray
+) -> tuple[Mat3, Vec3, Vec3]:
+    """What the paper plant needs of the arm: ``(J_arm, h_arm, J_dot omega)``, ``M`` and ``b = C thd + G``
+    as :func:`chain_paper_terms`. A planar chain about ``e_x`` takes :func:`_planar_plant_terms` (inlined,
+    ``kin`` its record scratch, ``fs`` unused; ``kin`` is then not the kinematics), any other chain
+    :func:`chain_paper_terms`."""
+    if chain_planar_axis(chain) == 0:
+        return _planar_plant_terms(chain, th, thd, w, g_body, m_load, kin, M, b)
+    return chain_paper_terms(chain, th, thd, w, g_body, m_load, kin, M, b, fs)
 
 
 @block
@@ -883,13 +948,7 @@ def chain_paper_terms(
     (the same sum over joints and links, reordered). One backward pass then forms the subtree
     composites, the subtree forces with ``b_j = s_j . F_j``, and the CRBA column ``j``.
 
-    A planar chain (:func:`chain_planar_axis`: all axes ``+-e_i``, identity origin rotations; the
-    paper arm, quad-hook) takes :func:`_planar_paper_terms`: the same results, scalar recursions."""
-    pa = chain_planar_axis(chain)
-    if pa == 0:  # axis +-e_x (the paper arm, quad-hook): a literal axis, so the axis permutations fold away
-        return _planar_paper_terms(chain, 0, th, thd, w, g_body, m_load, kin, M, b, fs)
-    if pa > 0:
-        return _planar_paper_terms(chain, pa, th, thd, w, g_body, m_load, kin, M, b, fs)
+    The plant calls :func:`chain_plant_terms`, which takes a planar chain's fast path instead."""
     n = int(chain[C_N])
     tip = int(chain[C_TIP])
     kin[K_N] = n

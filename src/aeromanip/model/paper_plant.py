@@ -34,7 +34,8 @@ from aeromanip.model.chain import (
     CHAIN_STRIDE,
     CJ_MASS,
     KIN_SIZE,
-    chain_paper_terms,
+    PLANAR_REC_SIZE,
+    chain_plant_terms,
     chain_torque_sat,
 )
 from aeromanip.model.layout import (
@@ -63,9 +64,10 @@ from aeromanip.quat import quat, quat_derivative, rotmat
 
 __all__ = ["D_FORCE", "D_TORQUE", "D_WIND", "N_DIST", "WS_PAPER", "arm_mass", "joint_torque_sat", "paper_derivative"]
 
-# scratch ``ws`` of the paper plant: the chain's kinematics, the arm's M (n x n), RNEA forces, bias
+# scratch ``ws`` of the paper plant: the chain's kinematics (or the planar pass's records), the arm's
+# M (n x n), RNEA forces, bias
 PW_KIN = 0
-PW_M = PW_KIN + KIN_SIZE
+PW_M = PW_KIN + max(KIN_SIZE, PLANAR_REC_SIZE)
 PW_FS = PW_M + MAX_JOINTS * MAX_JOINTS
 PW_B = PW_FS + 6 * MAX_JOINTS
 WS_PAPER = PW_B + MAX_JOINTS
@@ -118,12 +120,12 @@ def paper_derivative(
     g = par[P_G]
     R = rotmat(q)
     gb = gravity_in_body(R, g)
-    kin = ws[PW_KIN : PW_KIN + KIN_SIZE]
+    kin = ws[PW_KIN:PW_M]
     M = ws[PW_M : PW_M + nj * nj]
     fs = ws[PW_FS : PW_FS + 6 * nj]
     b = ws[PW_B : PW_B + nj]
     # one pass over the chain: J_tot - J_h, m_arm zeta, J_dot omega, and the arm's M and C thd + G
-    J_arm, h_arm, jdw = chain_paper_terms(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], th, thd, w, gb, par[P_M_LOAD],
+    J_arm, h_arm, jdw = chain_plant_terms(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], th, thd, w, gb, par[P_M_LOAD],
                                           kin, M, b, fs)
     m_tot = par[P_M_HEXA] + arm_mass(par)
 
