@@ -70,6 +70,9 @@ def test_planar_axis_is_detected_exactly() -> None:
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_planar_paper_terms_equal_the_general_path(n: int) -> None:
+    """chain_paper_terms (the general one-pass path, kin filled) on planar chains: with the packed
+    coordinate-axis flags (chain_fk's two-column rotations) equal to without (Rodrigues) and to the
+    separate calls."""
     rng = np.random.default_rng(100 + n)
     for trial in range(30):
         axis = trial % 3
