@@ -23,7 +23,7 @@ from pathlib import Path
 
 from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
-from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, write_run_files
+from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, read_run_meta, write_run_files
 from aeromanip.runner import resolve, run_scenario
 from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.vehicle.catalog import choose_vehicle
@@ -74,7 +74,7 @@ def load_collection(folder: Path) -> dict[str, dict[str, dict]]:
     out: dict[str, dict[str, dict]] = {}
     for d in sorted(runs_dir.iterdir()):
         if (d / MARKER).exists():
-            meta = json.loads((d / MARKER).read_text())
+            meta = read_run_meta(d)  # checked: the scenario names files
             out.setdefault(meta["scenario"], {})[meta["controller"]] = load_timeseries(d)
     return out
 

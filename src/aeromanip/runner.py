@@ -60,20 +60,22 @@ def run_scenario(
     overrides: Sequence[str] = (),
     seed: int | None = None,
     with_log: bool = True,
-    plant: str = "paper",
+    plant: str | None = "paper",
     vehicle: str | Path | None = None,
 ) -> RunResult:
     """Run ``scenario`` with ``controller`` (``backstepping``, ``pd``, ``backstepping-ff``) on
-    ``plant`` (``paper``, ``full``, ``mujoco``) with sensor noise and wind from the config;
+    ``plant`` (``paper``, ``full``, ``mujoco``; None: ``simulation.plant``, default paper) with
+    sensor noise and wind from the config;
     ``controller=None`` takes ``control.controller``; ``seed`` overrides ``simulation.seed``;
     ``vehicle``: a shipped vehicle name or a vehicle file (None: the paper's); ``config``: a
     ``--config`` file or a :class:`Config`. The run is built by
     :func:`aeromanip.sim.assemble.assemble_run`, as in batches and campaigns."""
     if controller is not None and controller not in CONTROLLER_KINDS:
         raise ConfigError(f"controller '{controller}': unknown (known: {', '.join(CONTROLLER_KINDS)})")
-    if plant not in PLANT_NAMES:
+    if plant is not None and plant not in PLANT_NAMES:
         raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     sc, cfg, choice = resolve_run(scenario, vehicle, config, overrides)
+    plant = (cfg.simulation.plant or "paper") if plant is None else plant
     controller = cfg.control.controller if controller is None else controller
     seed = cfg.simulation.seed if seed is None else seed
     ri = assemble_run(cfg, sc, controller, seed=seed)

@@ -18,14 +18,27 @@ from aeromanip.config.loader import ConfigError
 EXECUTORS = ("local", "dask")
 
 
+SCHEMES = ("tcp://", "tls://", "ws://", "wss://", "inproc://", "ucx://")
+
+
+def check_scheduler(scheduler: str | None) -> None:
+    """Refuse a ``--scheduler`` that is neither ``local`` nor an address, before anything is made."""
+    if scheduler is None or scheduler == "local":
+        return
+    rest = scheduler.split("://", 1)[1] if "://" in scheduler else ""
+    if not scheduler.startswith(SCHEMES) or not rest or any(ch.isspace() for ch in scheduler):
+        raise ConfigError(f"--scheduler '{scheduler[:200]}': expected 'local' or an address like tcp://HOST:8786")
+
+
 def run_local(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkResult], None],
-              threads: int | None = None) -> None:
+              threads: int | None = None, on_start: Callable[[], None] = lambda: None) -> None:
     """Run ``chunks`` one after the other, each as one ``prange`` batch on ``threads`` threads
     (default: numba's, i.e. all cores)."""
     if threads is not None:
         import numba
 
         numba.set_num_threads(threads)
+    on_start()
     for chunk in chunks:
         res = run_chunk(campaign.spec, chunk, parallel=True)
         campaign.write_chunk(res)
@@ -47,8 +60,7 @@ def _connect(scheduler: str, workers: int | None):
         n = workers or os.cpu_count() or 1
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
         return Client(cluster), cluster
-    if not scheduler.startswith(("tcp://", "tls://", "ws://", "wss://", "inproc://", "ucx://")):
-        raise ConfigError(f"--scheduler '{scheduler}': expected 'local' or an address like tcp://HOST:8786")
+    check_scheduler(scheduler)
     try:
         return Client(scheduler, timeout=15), None
     except OSError as exc:
@@ -56,7 +68,8 @@ def _connect(scheduler: str, workers: int | None):
 
 
 def run_dask(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkResult], None],
-             scheduler: str = "local", workers: int | None = None) -> None:
+             scheduler: str = "local", workers: int | None = None,
+             on_start: Callable[[], None] = lambda: None) -> None:
     """Submit every chunk to a Dask cluster and save each as it comes back. ``scheduler``:
     ``local`` starts a LocalCluster of ``workers`` single-threaded processes (default: one per
     core); otherwise the address of a running scheduler, whose workers must have aeromanip."""
@@ -64,6 +77,7 @@ def run_dask(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkRe
     from distributed import as_completed
 
     try:
+        on_start()
         spec_future = client.scatter(campaign.spec, broadcast=True)
         futures = [client.submit(_dask_chunk, spec_future, c, key=f"aeromanip-{c.name}-{id(campaign)}", pure=False)
                    for c in chunks]
@@ -83,16 +97,20 @@ def run_dask(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkRe
 
 
 def execute(campaign: Campaign, executor: str = "local", scheduler: str | None = None, workers: int | None = None,
-            on_done: Callable[[ChunkResult], None] = lambda r: None) -> None:
-    """Run the campaign's pending chunks on ``executor``; finished chunks are never rerun."""
+            on_done: Callable[[ChunkResult], None] = lambda r: None,
+            on_start: Callable[[], None] = lambda: None) -> None:
+    """Run the campaign's pending chunks on ``executor``; finished chunks are never rerun.
+    ``on_start`` is called once the executor is ready (a Dask scheduler connected), before the
+    first chunk: a progress line drawn there never precedes a connection error."""
     if executor not in EXECUTORS:
         raise ConfigError(f"--executor '{executor}': unknown (known: {', '.join(EXECUTORS)})")
     if scheduler is not None and executor != "dask":
         raise ConfigError("--scheduler: only with --executor dask")
     chunks = campaign.pending()
     if not chunks:
+        on_start()
         return
     if executor == "local":
-        run_local(campaign, chunks, on_done, threads=workers)
+        run_local(campaign, chunks, on_done, threads=workers, on_start=on_start)
     else:
-        run_dask(campaign, chunks, on_done, scheduler or "local", workers)
+        run_dask(campaign, chunks, on_done, scheduler or "local", workers, on_start=on_start)

@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from aeromanip.config.loader import (
+    MAX_ABS_FLOAT,
     ConfigError,
     _resolved_types,
     _unwrap_optional,
@@ -114,14 +115,16 @@ class CampaignFile:
     name: str = _f("-", "campaign name")
     scenario: str = _f("-", "shipped scenario name or scenario .toml file")
     controllers: tuple[str, ...] = _f("-", "controllers to compare")
-    runs: int = _f("-", "runs per controller", "positive")
+    runs: int = _f("-", "runs per controller", "positive", max=10_000_000,
+                   why="every run's draws and seed are made at once, in memory")
     seed: int = _f("-", "master seed of the draws and the noise", "nonnegative")
     description: str | None = _opt("-", "one line on what the campaign asks")
     vehicle: str | None = _opt("-", "shipped vehicle name or vehicle .toml file (default: the paper's)")
     config: str | None = _opt("-", "config file merged over the vehicle file (or paper.toml)")
     set: tuple[str, ...] | None = _opt("-", "overrides section.key=value for every run")
     plant: str | None = _opt("-", "plant (default paper)", choices=CAMPAIGN_PLANTS)
-    chunk_size: int | None = _opt("-", "runs per chunk (default 100)", "positive")
+    chunk_size: int | None = _opt("-", "runs per chunk (default 100)", "positive", max=100_000,
+                                  why="a chunk's runs are built and held in memory at once")
     success: Success | None = _opt("", "success criteria")
     output: Output | None = _opt("", "what is stored per run")
 
@@ -381,7 +384,7 @@ def _check_distribution(where: str, vf: VaryFile, values: Any, weights: Any, kin
 
 def _convert_choice(where: str, v: Any, kind: str) -> Any:
     ok = {
-        "float": isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+        "float": isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_ABS_FLOAT,
         "int": isinstance(v, int) and not isinstance(v, bool),
         "bool": isinstance(v, bool),
         "str": isinstance(v, str),
@@ -408,11 +411,11 @@ def scenario_from_document(doc: dict) -> Scenario:
 
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read and check a campaign file; paths in it are relative to the file."""
+    from aeromanip.io.safe import parse_toml, read_text, show_path
+
     path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"campaign file '{path}': not found")
-    raw = read_toml(path)
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, "campaign file")  # a regular file of bounded size, read once
+    raw = parse_toml(text, f"campaign file '{show_path(path)}'")
     return spec_from_document(raw, path.parent, text)
 
 
@@ -439,7 +442,7 @@ def spec_from_document(raw: dict, root: Path = Path("."), text: str = "") -> Cam
     sc = load_scenario(str(scen_path) if scen.endswith(".toml") or scen_path.exists() else scen, choice.name)
     doc = default_document()
     if choice.file is not None:
-        doc = merge_layer(doc, read_toml(choice.file), Path(choice.file).parent)
+        doc = merge_layer(doc, read_toml(choice.file, "vehicle file"), Path(choice.file).parent)
     if cf.config:
         doc = merge_layer(doc, read_toml(root / cf.config), (root / cf.config).parent)
     doc = apply_overrides(doc, list(sc.config) + list(cf.set or ()))
@@ -535,6 +538,48 @@ def spec_to_document(spec: CampaignSpec) -> dict:
     d["success"] = to_document(spec.success)
     d["varies"] = [to_document(v) for v in spec.varies]
     return d
+
+
+MAX_RUNS = 10_000_000
+MAX_CHUNK_SIZE = 100_000
+
+
+def check_stored_spec(spec: CampaignSpec) -> None:
+    """Checks of a spec read back from a campaign folder (its campaign.json may have been
+    edited): what :func:`spec_from_document` guarantees for a spec it makes. Raises
+    :class:`CampaignError` naming the field."""
+    from aeromanip.errors import CampaignError
+
+    def bad(field: str, value: Any, why: str) -> typing.NoReturn:
+        raise CampaignError(f"{field} = {value!r}: {why}")
+
+    for name, value, hi in (("runs", spec.runs, MAX_RUNS), ("chunk_size", spec.chunk_size, MAX_CHUNK_SIZE)):
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= hi:
+            bad(name, value, f"must be an integer in [1, {hi}]")
+    if isinstance(spec.seed, bool) or not isinstance(spec.seed, int) or not 0 <= spec.seed < 2**63:
+        bad("seed", spec.seed, "must be a nonnegative integer")
+    if not spec.controllers or len(set(spec.controllers)) != len(spec.controllers):
+        bad("controllers", list(spec.controllers), "must name each controller once")
+    for c in spec.controllers:
+        if c not in CONTROLLER_KINDS:
+            bad("controllers", c, f"unknown (known: {', '.join(CONTROLLER_KINDS)})")
+    if spec.plant not in CAMPAIGN_PLANTS:
+        bad("plant", spec.plant, f"must be one of {', '.join(CAMPAIGN_PLANTS)}")
+    if spec.table_format not in ("parquet", "csv"):
+        bad("table_format", spec.table_format, "must be parquet or csv")
+    if not isinstance(spec.trajectory_rate, float) or not 0.0 <= spec.trajectory_rate < math.inf:
+        bad("trajectory_rate", spec.trajectory_rate, "must be a finite number >= 0")
+    if not isinstance(spec.base, dict):
+        bad("base", type(spec.base).__name__, "must be a configuration table")
+    for v in spec.varies:
+        if v.dist not in DISTRIBUTIONS or v.mode not in MODES or v.target not in TARGETS:
+            bad("varies", v.field, "has an unknown dist, mode or target")
+        if v.kind not in ("float", "int", "bool", "str"):
+            bad("varies", v.field, f"has an unknown kind {v.kind!r}")
+    # the nominal configuration must still be one (an edited base would fail in every run)
+    cfg = config_from_document(copy.deepcopy(spec.base))
+    plan(spec.scenario, cfg)
+    _check_trajectories(spec.trajectory_rate, cfg, spec.scenario.duration, spec.chunk_size)
 
 
 def spec_from_stored(d: dict) -> CampaignSpec:

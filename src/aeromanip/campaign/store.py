@@ -3,6 +3,7 @@
 ::
 
     DIR/campaign.json        resolved spec, version, source hash, table format, column kinds
+    DIR/manifest.json        per finished chunk: its runs, controller and the SHA-256 of its files
     DIR/spec.toml            the campaign file as given (for the record)
     DIR/chunks/NAME.parquet  one per finished chunk (or .csv without pyarrow), NAME = controller-index
     DIR/chunks/NAME.h5       its trajectories, when the spec keeps them (written before the table)
@@ -12,18 +13,23 @@
 
 Every file is written under a temporary name, flushed to disk and renamed into place, so a chunk
 is either there whole or not at all: a process killed at any moment (``kill -9`` included) leaves
-finished chunks intact and at most a ``.tmp-`` file, which ``resume`` removes. A chunk's table
-file is the mark that it is done, so it is never run twice.
+finished chunks intact and at most a ``.tmp-`` file, which ``resume`` removes. A chunk is done
+when the manifest lists it (written after its files): nothing else in ``chunks/`` is read, so a
+stray copy of a chunk file adds no rows. Reading a chunk checks its SHA-256 against the manifest
+and its run ids and controller against the spec, so a damaged, edited or swapped chunk is
+refused (``report``) or rerun (``resume``), never counted. Files and folders follow the umask.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -32,13 +38,40 @@ import numpy as np
 from aeromanip import __version__
 from aeromanip._jit import source_hash
 from aeromanip.campaign.engine import ChunkResult, column_kinds
-from aeromanip.campaign.spec import CampaignSpec, spec_from_stored, spec_to_document
+from aeromanip.campaign.spec import CampaignSpec, check_stored_spec, spec_from_stored, spec_to_document
 from aeromanip.config.loader import ConfigError
+from aeromanip.errors import AeromanipError, CampaignError
+from aeromanip.io.safe import check_path, path_stat, read_json_file, show_path
 
 MARKER = "campaign.json"
+MANIFEST = "manifest.json"
 CHUNKS = "chunks"
 TMP_PREFIX = ".tmp-"
 LOCK = ".lock"
+MAX_CAMPAIGN_JSON = 256 << 20  # the resolved spec, base config and source text: kB to MB
+
+
+def current_umask() -> int:
+    """The process's umask, read without changing it where the OS tells (Linux), else by setting
+    and restoring it."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _file_mode() -> int:
+    return 0o666 & ~current_umask()  # what open() would give: mkstemp makes files private (0600)
+
+
+def _dir_mode() -> int:
+    return 0o777 & ~current_umask()  # what mkdir would give: mkdtemp makes folders private (0700)
 
 
 def _ext(fmt: str) -> str:
@@ -48,6 +81,7 @@ def _ext(fmt: str) -> str:
 def _write_atomic(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", dir=path.parent)
     try:
+        os.fchmod(fd, _file_mode())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -115,17 +149,23 @@ def _csv_cell(v, kind: str) -> str:
 
 
 def read_table_file(path: Path, kinds: dict[str, str]) -> dict[str, np.ndarray]:
-    if path.suffix == ".parquet":
-        _, pq = _pyarrow()
+    return read_table_bytes(path.read_bytes(), path.suffix.lstrip("."), kinds)
 
-        t = pq.read_table(path)
+
+def read_table_bytes(data: bytes, fmt: str, kinds: dict[str, str]) -> dict[str, np.ndarray]:
+    """A table from Parquet or CSV bytes. Raises whatever the parsers raise on damaged bytes:
+    callers that read files a user could have touched go through :meth:`Campaign.read_chunk`."""
+    if fmt == "parquet":
+        _, pq = _pyarrow()
+        import pyarrow as pa
+
+        t = pq.read_table(pa.BufferReader(data))
         out = {}
         for k in kinds:
             col = t.column(k).to_numpy(zero_copy_only=False)
             out[k] = _typed(col, kinds[k])
         return out
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
+    rows = list(csv.reader(io.StringIO(data.decode("utf-8"), newline="")))
     header, body = rows[0], rows[1:]
     idx = {k: header.index(k) for k in kinds}
     out = {}
@@ -172,6 +212,8 @@ class Campaign:
         self.spec = spec
         self.meta = meta
         self.kinds = column_kinds(spec)
+        self._lock_fd: int | None = None
+        self._names = {c.name: c for c in spec.chunks()}
 
     @property
     def chunk_dir(self) -> Path:
@@ -180,32 +222,150 @@ class Campaign:
     def chunk_path(self, name: str) -> Path:
         return self.chunk_dir / (name + _ext(self.spec.table_format))
 
+    def trajectory_path(self, name: str) -> Path:
+        return self.chunk_dir / (name + ".h5")
+
+    # ------------------------------------------------------------ the manifest
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.folder / MANIFEST
+
+    def manifest(self) -> dict[str, dict]:
+        """Finished chunks: name -> {controller, start, stop, sha256, trajectories_sha256}. A
+        folder from before the manifest existed gets one from its chunk files whose rows are the
+        spec's (their checksums taken as they are now)."""
+        st = path_stat(self.manifest_path, "campaign file", CampaignError)
+        if st is None:
+            return self._legacy_manifest()
+        doc = read_json_file(self.manifest_path, "campaign file", CampaignError, limit=MAX_CAMPAIGN_JSON)
+        chunks = doc.get("chunks") if isinstance(doc, dict) else None
+        if not isinstance(chunks, dict) or not all(isinstance(v, dict) for v in chunks.values()):
+            raise CampaignError(f"campaign '{show_path(self.folder)}': {MANIFEST} is damaged (no chunks table); "
+                                f"remove it and resume to rerun every chunk")
+        return {k: v for k, v in chunks.items() if k in self._names}
+
+    def _legacy_manifest(self) -> dict[str, dict]:
+        out = {}
+        for name in self._names:
+            p = self.chunk_path(name)
+            if not p.is_file():
+                continue
+            data = p.read_bytes()
+            entry = self._entry(name, data)
+            if self._check_rows(name, entry, data) is None:
+                out[name] = entry
+        return out
+
+    def _entry(self, name: str, table: bytes) -> dict:
+        c = self._names[name]
+        entry = {"controller": c.controller, "start": c.start, "stop": c.stop,
+                 "sha256": hashlib.sha256(table).hexdigest()}
+        tp = self.trajectory_path(name)
+        if self.spec.trajectory_rate > 0 and tp.is_file():
+            entry["trajectories_sha256"] = _sha256_file(tp)
+        return entry
+
+    def _write_manifest(self, chunks: dict[str, dict]) -> None:
+        doc = {"format": 1, "chunks": dict(sorted(chunks.items()))}
+        _write_atomic(self.manifest_path, json.dumps(doc, indent=1).encode("utf-8"))
+
     def done(self) -> set[str]:
-        """Names of the finished chunks."""
-        ext = _ext(self.spec.table_format)
-        return {p.name[: -len(ext)] for p in self.chunk_dir.glob("*" + ext) if not p.name.startswith(TMP_PREFIX)}
+        """Names of the finished chunks (listed in the manifest and their table file present)."""
+        return {n for n in self.manifest() if self.chunk_path(n).is_file()}
 
     def pending(self):
         done = self.done()
         return [c for c in self.spec.chunks() if c.name not in done]
 
+    # ------------------------------------------------------------ checking chunks
+
+    def _check_rows(self, name: str, entry: dict, data: bytes) -> str | None:
+        """Why the table bytes ``data`` are not chunk ``name`` (None if they are)."""
+        c = self._names[name]
+        if entry.get("sha256") != hashlib.sha256(data).hexdigest():
+            return "its SHA-256 differs from the manifest's (edited or damaged)"
+        if (entry.get("controller"), entry.get("start"), entry.get("stop")) != (c.controller, c.start, c.stop):
+            return "the manifest's runs for it are not the spec's"
+        try:
+            t = read_table_bytes(data, self.spec.table_format, self.kinds)
+        except AeromanipError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any parser error on damaged bytes is "damaged"
+            return f"cannot be read ({type(exc).__name__}: {str(exc)[:80]})"
+        if t["run"].tolist() != list(range(c.start, c.stop)):
+            return f"holds runs other than {c.start}..{c.stop - 1}"
+        if set(t["controller"].tolist()) != {c.controller}:
+            return f"holds rows of a controller other than {c.controller}"
+        return None
+
+    def read_chunk(self, name: str, entry: dict | None = None) -> dict[str, np.ndarray]:
+        """Chunk ``name``'s rows, checked against the manifest and the spec; raises
+        :class:`CampaignError` naming the chunk if they do not match."""
+        entry = self.manifest().get(name) if entry is None else entry
+        path = self.chunk_path(name)
+        if entry is None:
+            raise CampaignError(f"campaign '{show_path(self.folder)}': chunk {name} is not finished")
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise CampaignError(f"campaign '{show_path(self.folder)}': chunk {path.name}: cannot read "
+                                f"({exc.strerror})") from None
+        why = self._check_rows(name, entry, data)
+        if why is not None:
+            raise CampaignError(f"campaign '{show_path(self.folder)}': chunk {path.name} {why}; "
+                                f"'aeromanip campaign resume {show_path(self.folder)}' reruns it")
+        return read_table_bytes(data, self.spec.table_format, self.kinds)
+
+    def damaged(self) -> dict[str, str]:
+        """Finished chunks whose files do not match the manifest or the spec: name -> why."""
+        out = {}
+        for name, entry in self.manifest().items():
+            path = self.chunk_path(name)
+            if not path.is_file():
+                continue
+            why = self._check_rows(name, entry, path.read_bytes())
+            tsha = entry.get("trajectories_sha256")
+            if why is None and tsha is not None:
+                tp = self.trajectory_path(name)
+                if not tp.is_file() or _sha256_file(tp) != tsha:
+                    why = "its trajectories file is missing or differs from the manifest's"
+            if why is not None:
+                out[name] = why
+        return out
+
+    def drop_damaged(self) -> dict[str, str]:
+        """Remove the damaged chunks (their files and manifest entries) so they run again."""
+        bad = self.damaged()
+        if bad:
+            chunks = {k: v for k, v in self.manifest().items() if k not in bad}
+            self._write_manifest(chunks)
+            for name in bad:
+                self.chunk_path(name).unlink(missing_ok=True)
+                self.trajectory_path(name).unlink(missing_ok=True)
+        return bad
+
+    # ------------------------------------------------------------ the lock
+
     def lock(self) -> None:
         """Take the folder for this process (an advisory lock the OS drops when the process ends,
-        however it ends), or refuse if another process is running the campaign."""
-        try:
-            import fcntl
-        except ImportError:  # not POSIX: no lock, the user keeps one process per folder
+        however it ends), or refuse if another process is running the campaign. The lock file
+        is removed by :meth:`unlock`; one a killed process left is taken over."""
+        if self._lock_fd is not None:
             return
-        fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        self._lock_fd = take_lock(self.folder, f"campaign '{show_path(self.folder)}'")
+
+    def unlock(self) -> None:
+        """Release the lock and remove the lock file (while still holding it, so a process
+        waiting on the old file sees it is gone and retries)."""
+        if self._lock_fd is None:
+            return
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            (self.folder / LOCK).unlink(missing_ok=True)
         except OSError:
-            os.close(fd)
-            raise ConfigError(f"campaign '{self.folder}': another process is running it now; "
-                              "wait for it or stop it, then resume") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        self._lock_fd = fd
+            pass
+        os.close(self._lock_fd)
+        self._lock_fd = None
 
     def remove_partial(self) -> int:
         """Delete what a killed process left half-written; returns how many files."""
@@ -221,16 +381,25 @@ class Campaign:
             n += 1
         return n
 
+    # ------------------------------------------------------------ writing
+
     def write_chunk(self, res: ChunkResult) -> None:
+        """The chunk's trajectories, its table, then its manifest entry: a chunk killed before the
+        last step is not done and runs again (to the same rows)."""
+        chunks = self.manifest()
         if res.trajectories is not None:
             self._write_trajectories(res)
-        _write_atomic(self.chunk_path(res.chunk.name), table_bytes(res.columns, self.kinds, self.spec.table_format))
+        data = table_bytes(res.columns, self.kinds, self.spec.table_format)
+        _write_atomic(self.chunk_path(res.chunk.name), data)
+        chunks[res.chunk.name] = self._entry(res.chunk.name, data)
+        self._write_manifest(chunks)
 
     def _write_trajectories(self, res: ChunkResult) -> None:
         import h5py
 
-        path = self.chunk_dir / (res.chunk.name + ".h5")
+        path = self.trajectory_path(res.chunk.name)
         fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX + path.name + ".", dir=self.chunk_dir)
+        os.fchmod(fd, _file_mode())
         os.close(fd)
         try:
             with h5py.File(tmp, "w") as f:
@@ -249,10 +418,12 @@ class Campaign:
             raise
 
     def read_runs(self) -> dict[str, np.ndarray]:
-        """Every finished run, controller by controller in run order."""
+        """Every finished run, controller by controller in run order; every chunk checked
+        (:meth:`read_chunk`)."""
         order = {c.name: i for i, c in enumerate(self.spec.chunks())}
-        names = sorted(self.done(), key=lambda n: order.get(n, len(order)))
-        return concat([read_table_file(self.chunk_path(n), self.kinds) for n in names], self.kinds)
+        manifest = self.manifest()
+        names = sorted((n for n in manifest if self.chunk_path(n).is_file()), key=lambda n: order[n])
+        return concat([self.read_chunk(n, manifest[n]) for n in names], self.kinds)
 
     @property
     def complete(self) -> bool:
@@ -268,17 +439,89 @@ class Campaign:
         return path
 
 
-def create(folder: Path, spec: CampaignSpec, command: str = "") -> Campaign:
-    """Make a new campaign folder (missing or empty), written atomically."""
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def take_lock(folder: Path, what: str) -> int | None:
+    """An exclusive flock on ``folder/.lock`` (created with the umask's mode); refuses with
+    :class:`CampaignError` if another process holds it. The file is checked to be the one now at
+    the path after locking: another process may have removed it (:meth:`Campaign.unlock`)
+    between our open and our lock, and a lock on a removed file excludes no one."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, the user keeps one process per folder
+        return None
+    path = Path(folder) / LOCK
+    for _ in range(100):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)  # the umask applies
+        except OSError as exc:
+            raise CampaignError(f"{what}: cannot take its lock ({exc.strerror})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise CampaignError(f"{what}: another process is running it now; "
+                                "wait for it or stop it, then resume") from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            return fd
+        os.close(fd)
+    raise CampaignError(f"{what}: its lock file keeps changing; is another process starting and stopping?")
+
+
+def _stale_starts(parent: Path, name: str) -> list[Path]:
+    """Temporary folders of a start of campaign ``name`` in ``parent`` that no process holds: a
+    ``campaign run`` killed before its folder was renamed into place."""
+    import re
+
+    pattern = re.compile(re.escape(TMP_PREFIX + name + ".") + r"[A-Za-z0-9_]{8}")
+    out = []
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return out
+    for p in entries:
+        if not pattern.fullmatch(p.name) or not p.is_dir():
+            continue
+        try:
+            fd = take_lock(p, "a campaign start")
+        except CampaignError:
+            continue  # a live process is starting it now
+        if fd is not None:
+            os.close(fd)
+        out.append(p)
+    return out
+
+
+def create(folder: Path, spec: CampaignSpec, command: str = "", keep_lock: bool = False) -> Campaign:
+    """Make a new campaign folder (missing or empty), written atomically: built under a
+    temporary name beside it, locked, and renamed into place. ``keep_lock``: the returned
+    campaign holds the folder's lock (the lock taken while building it, so no other process
+    can take the folder between its creation and the first chunk)."""
     folder = Path(folder)
-    if folder.exists():
-        if not folder.is_dir():
-            raise ConfigError(f"output '{folder}': exists and is not a folder")
-        if (folder / MARKER).exists():
-            raise ConfigError(f"output '{folder}': already holds a campaign; continue it with "
-                              f"'aeromanip campaign resume {folder}' or choose another --out")
+    check_path(folder, "output", CampaignError)
+    if len(folder.name) > 200:  # the temporary folder adds a prefix and a suffix to the name
+        raise CampaignError(f"output '{show_path(folder)}': its name is too long (at most 200 characters)")
+    st = path_stat(folder, "output", CampaignError)
+    if st is not None:
+        if not stat.S_ISDIR(st.st_mode):
+            raise CampaignError(f"output '{show_path(folder)}': exists and is not a folder")
+        if path_stat(folder / MARKER, "output", CampaignError) is not None:
+            raise CampaignError(f"output '{show_path(folder)}': already holds a campaign; continue it with "
+                                f"'aeromanip campaign resume {show_path(folder)}' or choose another --out")
         if any(folder.iterdir()):
-            raise ConfigError(f"output '{folder}': exists and is not empty; choose another --out")
+            raise CampaignError(f"output '{show_path(folder)}': exists and is not empty; choose another --out")
     meta = {
         "version": __version__,
         "source_hash": source_hash(),
@@ -289,24 +532,54 @@ def create(folder: Path, spec: CampaignSpec, command: str = "") -> Campaign:
     parent = folder.absolute().parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
+        for old in _stale_starts(parent, folder.name):  # debris of a start killed before its rename
+            shutil.rmtree(old, ignore_errors=True)
         tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX + folder.name + ".", dir=parent))
     except OSError as exc:
-        raise ConfigError(f"output '{folder}': cannot write there ({exc.strerror})") from None
+        raise CampaignError(f"output '{show_path(folder)}': cannot write there ({exc.strerror})") from None
+    fd = None
     try:
-        os.chmod(tmp, 0o755)
+        os.chmod(tmp, _dir_mode())
+        fd = take_lock(tmp, f"output '{show_path(folder)}'")  # the lock moves with the folder
         (tmp / CHUNKS).mkdir()
         (tmp / "spec.toml").write_text(spec.source, encoding="utf-8")
-        with open(tmp / MARKER, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(meta, indent=1, default=_json_default))
-            fh.flush()
-            os.fsync(fh.fileno())
+        _write_atomic(tmp / MANIFEST, json.dumps({"format": 1, "chunks": {}}).encode("utf-8"))
+        # campaign.json last: a temporary folder holding it is a complete start (resume adopts it)
+        _write_atomic(tmp / MARKER, json.dumps(meta, indent=1, default=_json_default).encode("utf-8"))
         if folder.exists():
             folder.rmdir()  # empty, checked above
         os.replace(tmp, folder)
+        _fsync_dir(parent)
     except BaseException:
+        if fd is not None:
+            os.close(fd)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return Campaign(folder, spec, meta)
+    camp = Campaign(folder, spec, meta)
+    camp._lock_fd = fd
+    if not keep_lock:
+        camp.unlock()
+    return camp
+
+
+def _finish_interrupted_start(folder: Path) -> bool:
+    """A ``campaign run`` killed between writing its folder and renaming it into place left a
+    complete temporary folder: rename it now (True), or False if there is none."""
+    parent = folder.absolute().parent
+    for tmp in _stale_starts(parent, folder.name):
+        if path_stat(tmp / MARKER, "campaign", CampaignError) is None:
+            continue  # killed before campaign.json was written: nothing was started
+        fd = take_lock(tmp, f"campaign '{show_path(folder)}'")
+        try:
+            if path_stat(folder, "campaign", CampaignError) is None:
+                os.replace(tmp, folder)
+                _fsync_dir(parent)
+                (folder / LOCK).unlink(missing_ok=True)
+                return True
+        finally:
+            if fd is not None:
+                os.close(fd)
+    return False
 
 
 def _json_default(o):
@@ -318,23 +591,39 @@ def _json_default(o):
 
 
 def open_campaign(folder: Path, allow_code_change: bool = False) -> Campaign:
-    """Open an existing campaign folder; refuses one made by other code unless allowed."""
+    """Open an existing campaign folder; refuses one made by other code unless allowed, and one
+    whose campaign.json is damaged or edited into something that cannot run (CampaignError)."""
     folder = Path(folder)
-    if not folder.exists():
-        raise ConfigError(f"campaign '{folder}': not found")
-    if not (folder / MARKER).is_file():
-        raise ConfigError(f"campaign '{folder}': not a campaign folder (no {MARKER})")
+    shown = show_path(folder)
+    st = path_stat(folder, "campaign", CampaignError)
+    if st is None and _finish_interrupted_start(folder):
+        st = path_stat(folder, "campaign", CampaignError)
+    if st is None:
+        raise CampaignError(f"campaign '{shown}': not found")
+    if not stat.S_ISDIR(st.st_mode):
+        raise CampaignError(f"campaign '{shown}': is not a folder")
+    if path_stat(folder / MARKER, "campaign", CampaignError) is None:
+        raise CampaignError(f"campaign '{shown}': not a campaign folder (no {MARKER})")
+    meta = read_json_file(folder / MARKER, "campaign file", CampaignError, limit=MAX_CAMPAIGN_JSON)
+    if not isinstance(meta, dict) or not isinstance(meta.get("spec"), dict):
+        raise CampaignError(f"campaign '{shown}': {MARKER} is damaged (no spec)")
     try:
-        meta = json.loads((folder / MARKER).read_text(encoding="utf-8"))
         spec = spec_from_stored(meta["spec"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ConfigError(f"campaign '{folder}': {MARKER} is damaged ({type(exc).__name__}: {exc})") from None
+        check_stored_spec(spec)
+    except AeromanipError as exc:
+        raise CampaignError(f"campaign '{shown}': {MARKER} holds a spec that cannot run: {exc}") from None
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as exc:
+        raise CampaignError(f"campaign '{shown}': {MARKER} is damaged ({type(exc).__name__}: "
+                            f"{str(exc)[:120]})") from None
     if not allow_code_change and meta.get("source_hash") != source_hash():
-        raise ConfigError(
-            f"campaign '{folder}': started by aeromanip {meta.get('version')} (sources {meta.get('source_hash')}), "
+        raise CampaignError(
+            f"campaign '{shown}': started by aeromanip {meta.get('version')} (sources {meta.get('source_hash')}), "
             f"this is {__version__} (sources {source_hash()}); its runs could differ from the finished ones "
             "(pass --allow-code-change to continue anyway)"
         )
-    if not (folder / CHUNKS).is_dir():
+    cst = path_stat(folder / CHUNKS, "campaign", CampaignError)
+    if cst is None:
         (folder / CHUNKS).mkdir()
+    elif not stat.S_ISDIR(cst.st_mode):
+        raise CampaignError(f"campaign '{shown}': {CHUNKS} is not a folder")
     return Campaign(folder, spec, meta)

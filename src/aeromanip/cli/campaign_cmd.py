@@ -64,16 +64,26 @@ def _executor_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import shutil
+
     from aeromanip.campaign.spec import load_spec
     from aeromanip.campaign.store import create
+    from aeromanip.errors import AeromanipError
 
     _check_executor(args)
     spec = load_spec(args.spec)
-    campaign = create(args.out, spec, command=" ".join(["aeromanip"] + sys.argv[1:]))
-    campaign.lock()
-    sys.stderr.write(f"campaign {spec.name}: {spec.runs} runs x {len(spec.controllers)} controllers "
-                     f"({', '.join(spec.controllers)}) in {len(spec.chunks())} chunks -> {args.out}\n")
-    return _execute(campaign, args)
+    campaign = create(args.out, spec, command=" ".join(["aeromanip"] + sys.argv[1:]), keep_lock=True)
+    try:
+        return _execute(campaign, args, header=f"campaign {spec.name}: {spec.runs} runs x {len(spec.controllers)} "
+                        f"controllers ({', '.join(spec.controllers)}) in {len(spec.chunks())} chunks -> {args.out}")
+    except AeromanipError:
+        # the executor refused before any chunk was saved (a scheduler that does not answer):
+        # the folder this command made holds nothing, so it goes, as after any other input error
+        if not campaign.done():
+            shutil.rmtree(campaign.folder, ignore_errors=True)
+        raise
+    finally:
+        campaign.unlock()
 
 
 def resume(args: argparse.Namespace) -> int:
@@ -82,18 +92,26 @@ def resume(args: argparse.Namespace) -> int:
     _check_executor(args)
     campaign = open_campaign(args.folder, allow_code_change=args.allow_code_change)
     campaign.lock()  # before touching anything: a running process's temporary files are not debris
-    removed = campaign.remove_partial()
-    done = len(campaign.spec.chunks()) - len(campaign.pending())
-    sys.stderr.write(f"campaign {campaign.spec.name}: {done} of {len(campaign.spec.chunks())} chunks were done"
-                     + (f", {removed} partial file(s) removed" if removed else "") + "\n")
-    return _execute(campaign, args)
+    try:
+        removed = campaign.remove_partial()
+        bad = campaign.drop_damaged()
+        for name, why in bad.items():
+            sys.stderr.write(f"campaign {campaign.spec.name}: chunk {name} {why}: it runs again\n")
+        done = len(campaign.spec.chunks()) - len(campaign.pending())
+        return _execute(campaign, args, header=f"campaign {campaign.spec.name}: {done} of "
+                        f"{len(campaign.spec.chunks())} chunks were done"
+                        + (f", {removed} partial file(s) removed" if removed else ""))
+    finally:
+        campaign.unlock()
 
 
 def _check_executor(args: argparse.Namespace) -> None:
+    from aeromanip.campaign.executors import check_scheduler
     from aeromanip.config.loader import ConfigError
 
     if args.scheduler is not None and args.executor != "dask":
         raise ConfigError("--scheduler: only with --executor dask")
+    check_scheduler(args.scheduler)  # before any folder is made
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
     if args.executor == "dask":
@@ -109,7 +127,7 @@ def _check_executor(args: argparse.Namespace) -> None:
                               f"{numba.config.NUMBA_NUM_THREADS} threads on this machine")
 
 
-def _execute(campaign, args: argparse.Namespace) -> int:
+def _execute(campaign, args: argparse.Namespace, header: str = "") -> int:
     from aeromanip.campaign.executors import execute
     from aeromanip.campaign.progress import Progress
 
@@ -118,11 +136,16 @@ def _execute(campaign, args: argparse.Namespace) -> int:
     pending = campaign.pending()
     done_runs = total - sum(c.n_runs for c in pending)
     progress = Progress(total, done_runs)
-    progress.show()
+
+    def start() -> None:  # once the executor is ready: no progress line before a connection error
+        if header:
+            sys.stderr.write(header + "\n")
+        progress.show()
+
     t0 = time.perf_counter()
     try:
         execute(campaign, args.executor, args.scheduler, args.workers,
-                on_done=lambda r: progress.update(r.chunk.n_runs))
+                on_done=lambda r: progress.update(r.chunk.n_runs), on_start=start)
     except KeyboardInterrupt:
         left = len(campaign.pending())
         sys.stderr.write(f"\ninterrupted: {len(spec.chunks()) - left} of {len(spec.chunks())} chunks are saved; "
@@ -154,7 +177,11 @@ def report(args: argparse.Namespace) -> int:
     from aeromanip.campaign.store import open_campaign
 
     campaign = open_campaign(args.folder, allow_code_change=True)  # reading old results is always fine
-    summary, dest = write_report(campaign, figures=not args.no_figures)
+    campaign.lock()  # report/ is replaced: not while a run or resume writes, nor two reports at once
+    try:
+        summary, dest = write_report(campaign, figures=not args.no_figures)
+    finally:
+        campaign.unlock()
     print(markdown(summary), end="")
     sys.stderr.write(f"report: {dest}\n")
     return 0

@@ -8,7 +8,8 @@ from collections.abc import Sequence
 
 from aeromanip import __version__
 from aeromanip.cli import campaign_cmd, inspect_cmd, list_cmd, reproduce_cmd, run_cmd
-from aeromanip.config.loader import ConfigError
+from aeromanip.errors import AeromanipError
+from aeromanip.io.safe import show_path
 
 EXIT_USAGE = 2
 
@@ -53,12 +54,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    cmd = args.command + (f" {args.campaign_command}" if getattr(args, "campaign_command", None) else "")
     try:
         return int(args.run(args) or 0)
-    except ConfigError as exc:
-        cmd = args.command + (f" {args.campaign_command}" if getattr(args, "campaign_command", None) else "")
+    except AeromanipError as exc:  # bad input, a bad file, a damaged folder: one line, exit 2
         sys.stderr.write(f"aeromanip {cmd}: error: {exc}\n")
         return EXIT_USAGE
+    except OSError as exc:
+        # The last line of defence, not the way errors are meant to arrive (inputs are checked
+        # first, with the field or file named): a disk that fills or a folder removed under a
+        # running command still gets one line, not a traceback.
+        where = f"{show_path(exc.filename)}: " if exc.filename is not None else ""
+        sys.stderr.write(f"aeromanip {cmd}: error: {where}{exc.strerror or exc}\n")
+        return 1
 
 
 if __name__ == "__main__":

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
+import stat
 import sys
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from aeromanip.cli import add_vehicle_argument
-from aeromanip.config.loader import ConfigError
-from aeromanip.io.results import MARKER, load_timeseries
+from aeromanip.cli import add_vehicle_argument, seed_type
+from aeromanip.errors import AeromanipError, ResultsError
+from aeromanip.io.results import MARKER, load_timeseries, read_run_meta
+from aeromanip.io.safe import path_stat, show_path
 from aeromanip.reproduce import draw_collection, reproduce, summary_table
 
 
@@ -28,7 +30,7 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
-    p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts")
+    p.add_argument("--seed", type=seed_type, default=None, help="seed of sensor noise and gusts")
     p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
     p.add_argument("--no-animation", action="store_true", help="skip the animation")
     add_vehicle_argument(p)
@@ -72,32 +74,45 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _single(folder: Path) -> tuple[dict, dict]:
-    try:
-        meta = json.loads((folder / MARKER).read_text())
-        scenario, controller = meta["scenario"], meta["controller"]
-    except (ValueError, KeyError, TypeError):
-        raise ConfigError(f"result '{folder}': {MARKER} is not an aeromanip run's (no scenario/controller)") from None
+    meta = read_run_meta(folder)
+    scenario, controller = meta["scenario"], meta["controller"]
     return {"scenario": scenario, "controller": controller}, {controller: load_timeseries(folder)}
 
 
 def _check(folder: Path) -> None:
-    if not folder.is_dir():
-        raise ConfigError(f"result '{folder}': not found")
-    if not (folder / MARKER).exists():
-        raise ConfigError(f"result '{folder}': not an aeromanip result folder (no {MARKER})")
+    st = path_stat(folder, "result", ResultsError)
+    if st is None or not stat.S_ISDIR(st.st_mode):
+        raise ResultsError(f"result '{show_path(folder)}': {'not found' if st is None else 'is not a folder'}")
+    if path_stat(folder / MARKER, "result", ResultsError) is None:
+        raise ResultsError(f"result '{show_path(folder)}': not an aeromanip result folder (no {MARKER})")
+
+
+@contextlib.contextmanager
+def _drawing(folder: Path) -> Iterator[None]:
+    """Drawing from files that passed :func:`aeromanip.io.results.load_timeseries`'s checks can
+    still meet data no run writes (a dataset of the wrong width, an edited configuration); that
+    is a damaged result folder, named in one line, not a traceback from deep inside matplotlib."""
+    try:
+        yield
+    except AeromanipError:
+        raise
+    except (KeyError, ValueError, IndexError, TypeError) as exc:
+        raise ResultsError(f"result '{show_path(folder)}': its files do not hold a run aeromanip can draw "
+                           f"({type(exc).__name__}: {str(exc)[:120]})") from None
 
 
 def run_plot(args: argparse.Namespace) -> int:
     from aeromanip.viz.figures import scenario_figures
 
     _check(args.result)
-    if (args.result / "runs").is_dir():
-        paths = draw_collection(args.result, with_animation=False)
-        if not paths:
-            raise ConfigError(f"result '{args.result}': runs/ holds no run folders")
-    else:
-        meta, runs = _single(args.result)
-        paths = scenario_figures(meta["scenario"], runs, args.result / "figures")
+    with _drawing(args.result):
+        if (args.result / "runs").is_dir():
+            paths = draw_collection(args.result, with_animation=False)
+            if not paths:
+                raise ResultsError(f"result '{show_path(args.result)}': runs/ holds no run folders")
+        else:
+            meta, runs = _single(args.result)
+            paths = scenario_figures(meta["scenario"], runs, args.result / "figures")
     for p in paths:
         print(p)
     return 0
@@ -108,28 +123,29 @@ def run_animate(args: argparse.Namespace) -> int:
     from aeromanip.viz.animate import animate
 
     _check(args.result)
-    if (args.result / "runs").is_dir():
-        coll = load_collection(args.result)
-        if not coll:
-            raise ConfigError(f"result '{args.result}': runs/ holds no run folders")
-        name = "grab" if "grab" in coll else next(iter(coll))
-        runs = coll[name]
-    else:
-        meta, runs = _single(args.result)
-        name = meta["scenario"]
-    cfg_doc = tomllib.loads(next(iter(runs.values()))["attrs"]["config_toml"])
-    out = args.result / "animation" / name
-    if args.renderer == "mujoco":
-        from aeromanip.viz.mujoco_render import RenderingUnavailableError, render
+    with _drawing(args.result):
+        if (args.result / "runs").is_dir():
+            coll = load_collection(args.result)
+            if not coll:
+                raise ResultsError(f"result '{show_path(args.result)}': runs/ holds no run folders")
+            name = "grab" if "grab" in coll else next(iter(coll))
+            runs = coll[name]
+        else:
+            meta, runs = _single(args.result)
+            name = meta["scenario"]
+        cfg_doc = tomllib.loads(next(iter(runs.values()))["attrs"]["config_toml"])  # checked on load
+        out = args.result / "animation" / name
+        if args.renderer == "mujoco":
+            from aeromanip.viz.mujoco_render import RenderingUnavailableError, render
 
-        try:
-            paths = render(runs, cfg_doc, out.with_name(f"{name}-mujoco"))
-        except RenderingUnavailableError as exc:
-            sys.stderr.write(f"aeromanip animate: MuJoCo rendering unavailable here: {exc}; "
-                             "writing the matplotlib animation instead\n")
+            try:
+                paths = render(runs, cfg_doc, out.with_name(f"{name}-mujoco"))
+            except RenderingUnavailableError as exc:
+                sys.stderr.write(f"aeromanip animate: MuJoCo rendering unavailable here: {exc}; "
+                                 "writing the matplotlib animation instead\n")
+                paths = animate(runs, cfg_doc, out)
+        else:
             paths = animate(runs, cfg_doc, out)
-    else:
-        paths = animate(runs, cfg_doc, out)
     for p in paths:
         print(p)
     return 0

@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from aeromanip.cli import add_vehicle_argument
+from aeromanip.cli import add_vehicle_argument, seed_type
 from aeromanip.io.results import check_destination, write_run
 from aeromanip.runner import run_scenario
 from aeromanip.vehicle.catalog import choose_vehicle
@@ -38,8 +38,10 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
         default=None,
         help="backstepping, pd or backstepping-ff (default: the config's control.controller)",
     )
-    p.add_argument("--plant", default="paper", help="paper (Eq. 5-6, default), full (exact multibody) or mujoco")
-    p.add_argument("--seed", type=int, default=None, help="seed of sensor noise and gusts (default simulation.seed)")
+    p.add_argument("--plant", default=None,
+                   help="paper (Eq. 5-6), full (exact multibody) or mujoco (default: simulation.plant, else paper)")
+    p.add_argument("--seed", type=seed_type, default=None,
+                   help="seed of sensor noise and gusts (default simulation.seed)")
     p.add_argument("--out", required=True, type=Path, help="result folder to write (replaced if it is a result)")
     add_vehicle_argument(p)
     add_config(p)

@@ -26,14 +26,31 @@ import numpy as np
 
 from aeromanip.config.schema import Config, Link
 from aeromanip.errors import ConfigError
+from aeromanip.io.safe import MAX_NESTING, nesting_depth, parse_toml, read_toml_file
+
+# Bounds every number of every document obeys (a field's own bounds may be tighter): no physical
+# quantity of a vehicle, task or controller here comes near 1e12 in SI units, and products of a
+# few such numbers (m l^2, w_n^2, k1 k2 J) stay far from overflow, so no check or model term
+# overflows into inf or NaN. Integers (seeds, signs, counts) stay exact as doubles (the loop keeps
+# its settings, the noise seed included, in a float vector).
+MAX_ABS_FLOAT = 1e12
+MAX_INT = 2**53 - 1
 
 
 def _fmt(value: Any) -> str:
     if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return str(to_document(value)) if isinstance(value, tuple) else str(value)
+        text = repr(value)
+    elif isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, int) and value.bit_length() > 200:
+        return f"<an integer of about {int(value.bit_length() * 0.30103)} digits>"
+    else:
+        try:
+            text = str(to_document(value)) if isinstance(value, tuple) else str(value)
+        except (RecursionError, ValueError):  # a deeply nested list, an integer of thousands of digits
+            text = "<a value too large to show>"
+    # a one-line message stays readable whatever the value
+    return text if len(text) <= 200 else text[:120] + f"... ({len(text)} characters)"
 
 
 def _fail(path: str, value: Any, reason: str) -> typing.NoReturn:
@@ -49,19 +66,10 @@ def default_document() -> dict[str, Any]:
     return tomllib.loads(text)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning I/O and syntax problems into one-line :class:`ConfigError`."""
-    p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"config file '{p}': not found")
-    if p.is_dir():
-        raise ConfigError(f"config file '{p}': is a directory, expected a TOML file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file '{p}': invalid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file '{p}': cannot read: {exc}") from None
+def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
+    """Read a TOML file, turning I/O and syntax problems into one-line :class:`ConfigError`: a
+    regular file of bounded size (:func:`aeromanip.io.safe.read_text`), nesting bounded."""
+    return read_toml_file(path, what)
 
 
 def merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -123,10 +131,23 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ConfigError(f"override '{text}': expected section.key=value")
     raw = raw.strip()
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        doc = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError:
-        value = raw
-    return parts, value
+        # a bare word is a string; one with a line break or control character is a mistake
+        # (two overrides pasted into one --set, say), not a value
+        if any(ord(ch) < 32 or ord(ch) == 127 for ch in raw):
+            raise ConfigError(f"override '{text}': the value holds a line break or control character; "
+                              "give one key=value per --set") from None
+        return parts, raw
+    except (RecursionError, ValueError):
+        doc = parse_toml(f"v = {raw}", f"override '{key}'")  # the same error, in one line
+    if set(doc) != {"v"}:
+        # "a=1\nb=2" parses as two keys: the second would be dropped silently
+        raise ConfigError(f"override '{text}': holds more than one value (a line break?); "
+                          "give one key=value per --set")
+    if nesting_depth(doc) > MAX_NESTING:
+        raise ConfigError(f"override '{key}': nests lists or tables more than {MAX_NESTING} levels deep")
+    return parts, doc["v"]
 
 
 def apply_overrides(doc: dict[str, Any], overrides: Sequence[str], schema: type = Config) -> dict[str, Any]:
@@ -185,6 +206,14 @@ def _check_scalar(path: str, value: Any, check: str | None, unit: str) -> None:
         _fail(path, value, "must be +1 or -1")
 
 
+def _check_range(path: str, value: float, meta: Mapping[str, Any]) -> None:
+    hi = meta.get("max")
+    if hi is not None and value > hi:
+        unit = meta.get("unit", "")
+        u = f" {unit}" if unit and unit != "-" else ""
+        _fail(path, value, f"must be <= {hi:g}{u}" + (f" ({meta['why']})" if meta.get("why") else ""))
+
+
 def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     """Convert a TOML value to the field type ``tp``, checking type, length and bounds."""
     origin = typing.get_origin(tp)
@@ -204,17 +233,25 @@ def _convert(path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             _fail(path, value, "expected a number")
+        if isinstance(value, int) and abs(value) > MAX_ABS_FLOAT:
+            _fail(path, value, f"must lie within +-{MAX_ABS_FLOAT:g}")
         if math.isnan(value) or (not math.isfinite(value) and meta.get("check") != "extended"):
             _fail(path, value, "must be finite")
+        if math.isfinite(value) and abs(value) > MAX_ABS_FLOAT:
+            _fail(path, value, f"must lie within +-{MAX_ABS_FLOAT:g}")
         _check_scalar(path, float(value), meta.get("check"), meta.get("unit", ""))
+        _check_range(path, float(value), meta)
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
+            if isinstance(value, float) and value.is_integer() and abs(value) <= MAX_INT:
                 value = int(value)
             else:
                 _fail(path, value, "expected an integer")
+        if abs(value) > MAX_INT:
+            _fail(path, value, "must lie within +-(2^53 - 1) (integers are kept exactly as doubles)")
         _check_scalar(path, value, meta.get("check"), meta.get("unit", ""))
+        _check_range(path, value, meta)
         return value
     if origin is tuple:
         args = typing.get_args(tp)
@@ -319,10 +356,40 @@ def validate_physics(cfg: Config) -> None:
         _check_link("arm.link1", cfg.arm.link1)
         _check_link("arm.link2", cfg.arm.link2)
     validate_vehicle(cfg)  # rotor layout, hover, arm chain, one initial angle per joint
-    s = cfg.simulation
-    if s.duration < s.dt:
-        _fail("simulation.duration", s.duration, f"must be at least one step (simulation.dt = {s.dt} s)")
+    check_run_length(cfg, cfg.simulation.duration, "simulation.duration")
     _validate_rates(cfg)
+
+
+MAX_STEPS = 50_000_000  # physics steps per run: 14 h of flight at 1 kHz, minutes to hours of compute
+MAX_LOG_BYTES = 2 << 30  # a run's logged time series, allocated before the run starts
+
+
+def check_run_length(cfg: Config, duration: float, where: str) -> int:
+    """The number of physics steps of a run of ``duration`` s (named ``where`` in errors): at
+    least one (a shorter run would report "ok" without having run), at most :data:`MAX_STEPS`,
+    and its log (``simulation.log_rate``) within :data:`MAX_LOG_BYTES`. Checked before anything
+    is allocated, so a typo in ``simulation.dt`` or a duration of 1e6 s is one line, not a
+    MemoryError or an all-NaN result."""
+    s = cfg.simulation
+    steps = duration / s.dt  # both finite and positive (schema): at worst inf, never an exception
+    if steps < 1.0 - 1e-9:
+        _fail(where, duration, f"is shorter than one physics step (simulation.dt = {s.dt:g} s): nothing would run")
+    if steps > MAX_STEPS:
+        _fail(where, duration, f"would take {steps:.3g} physics steps of simulation.dt = {s.dt:g} s, more than "
+                               f"the {MAX_STEPS:,} a run may take (raise simulation.dt or shorten the run)")
+    from aeromanip.model.layout import state_size
+    from aeromanip.sim.layout import LOG_ROW
+
+    n_rot = len(cfg.rotors.positions) if cfg.rotors.positions is not None else len(cfg.rotors.angles_deg)
+    nj = len(cfg.initial.theta_deg)
+    per_log = s.log_rate * s.dt
+    every = max(1, round(1.0 / per_log)) if per_log * MAX_STEPS >= 1.0 else MAX_STEPS
+    rows = int(round(steps)) // every + 1
+    size = rows * LOG_ROW.size(nx=state_size(n_rot, nj), n_rotors=n_rot, n_joints=nj) * 8
+    if size > MAX_LOG_BYTES:
+        _fail(where, duration, f"its log at simulation.log_rate = {s.log_rate:g} Hz would take {size / 2**30:.1f} GiB "
+                               f"(limit {MAX_LOG_BYTES / 2**30:.0f} GiB); lower the log rate or shorten the run")
+    return int(round(steps))
 
 
 def _validate_rates(cfg: Config) -> None:
@@ -333,9 +400,12 @@ def _validate_rates(cfg: Config) -> None:
         ("control.position_rate", cfg.control.position_rate),
         ("simulation.log_rate", cfg.simulation.log_rate),
     ):
-        steps = 1.0 / (rate * dt)
-        if steps < 1.0 - 1e-9:
+        per_step = rate * dt  # updates per physics step; may underflow to 0, never divided by before checked
+        if per_step > 1.0 + 1e-9:
             _fail(path, rate, f"exceeds the physics rate 1/simulation.dt = {1.0 / dt:g} Hz")
+        if per_step * MAX_STEPS < 1.0:
+            _fail(path, rate, f"is too slow: fewer than one update in {MAX_STEPS:,} physics steps of {dt:g} s")
+        steps = 1.0 / per_step
         if abs(steps - round(steps)) > 1e-6 * steps:
             _fail(path, rate, f"must divide the physics rate {1.0 / dt:g} Hz into a whole number of steps")
     if cfg.control.position.tilt_max_deg >= 90.0:

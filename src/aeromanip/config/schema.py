@@ -14,26 +14,31 @@ from aeromanip._types import Mat3, Vec3
 
 
 def spec(
-    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = (),
+    max: float | None = None, why: str = "",
 ) -> Any:
     """Field metadata: ``unit``, a one-line ``doc``, a scalar ``check`` applied to every
-    element (``"positive"``, ``"nonnegative"``, ``"sign"``), a required list ``length`` and,
-    for strings, the allowed ``choices``. ``"extended"`` admits -inf and +inf (not NaN)."""
-    return {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices}
+    element (``"positive"``, ``"nonnegative"``, ``"sign"``), a required list ``length``,
+    for strings the allowed ``choices``, and an upper bound ``max`` with the reason ``why``.
+    ``"extended"`` admits -inf and +inf (not NaN). Every number is also bounded by
+    ``config.loader.MAX_ABS_FLOAT`` (floats) or ``MAX_INT`` (integers)."""
+    return {"unit": unit, "doc": doc, "check": check, "length": length, "choices": choices, "max": max, "why": why}
 
 
 def _f(
-    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = (),
+    max: float | None = None, why: str = "",
 ) -> Any:
     """A required field: its value comes from the TOML document (``paper.toml`` holds them all)."""
-    return field(metadata=spec(unit, doc, check, length, choices))
+    return field(metadata=spec(unit, doc, check, length, choices, max, why))
 
 
 def _opt(
-    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = ()
+    unit: str, doc: str, check: str | None = None, length: int | None = None, choices: tuple[str, ...] = (),
+    max: float | None = None, why: str = "",
 ) -> Any:
     """An optional field: ``None`` means the documented default in its doc."""
-    return field(default=None, metadata=spec(unit, doc, check, length, choices))
+    return field(default=None, metadata=spec(unit, doc, check, length, choices, max, why))
 
 
 def _section(doc: str) -> Any:
@@ -152,18 +157,24 @@ class Simulation:
     dt: float = _f("s", "physics step (RK4)", "positive")
     duration: float = _f("s", "simulated time (a scenario sets its own)", "positive")
     log_rate: float = _f("Hz", "rate of the logged time series", "positive")
-    seed: int = _f("-", "seed of sensor noise and gusts (--seed overrides)", "nonnegative")
-    tilt_limit_deg: float = _f("deg", "divergence: tilt beyond this stops the run", "positive")
+    seed: int = _f("-", "seed of sensor noise and gusts (--seed overrides)", "nonnegative", max=2**53 - 1,
+                   why="the loop keeps the seed in a double: larger seeds would collide")
+    tilt_limit_deg: float = _f("deg", "divergence: tilt beyond this stops the run", "positive", max=180.0,
+                               why="a tilt is at most 180 deg")
     box: float = _f("m", "divergence: |p_x|, |p_y| or |p_z| beyond this stops the run", "positive")
+    plant: str | None = _opt("-", "plant a run uses when --plant is not given (default paper); results record it",
+                             choices=("paper", "full", "mujoco"))
 
 
 @dataclass(frozen=True)
 class Sensors:
     position: float = _f("m", "position noise, 1 sigma per axis", "nonnegative")
     velocity: float = _f("m/s", "velocity noise, 1 sigma per axis", "nonnegative")
-    attitude_deg: float = _f("deg", "attitude noise, 1 sigma rotation per axis", "nonnegative")
+    attitude_deg: float = _f("deg", "attitude noise, 1 sigma rotation per axis", "nonnegative", max=90.0,
+                             why="a 1-sigma attitude error beyond a right angle leaves no attitude to control")
     gyro: float = _f("rad/s", "body rate noise, 1 sigma per axis", "nonnegative")
-    encoder_deg: float = _f("deg", "joint angle noise, 1 sigma", "nonnegative")
+    encoder_deg: float = _f("deg", "joint angle noise, 1 sigma", "nonnegative", max=180.0,
+                            why="beyond half a turn the encoder says nothing")
     encoder_rate_deg: float = _f("deg/s", "joint rate noise, 1 sigma", "nonnegative")
 
 

@@ -30,6 +30,8 @@ import numpy as np
 
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, to_document, to_toml
+from aeromanip.errors import ResultsError
+from aeromanip.io.safe import check_path, parse_toml, path_stat, read_json_file, safe_name, show_path
 from aeromanip.model.chain import pack_chain
 from aeromanip.sim.layout import LOG_ROW
 from aeromanip.vehicle.build import vehicle_spec
@@ -74,12 +76,17 @@ def check_destination(dest: Path) -> None:
     ``dest`` may be missing (it is created, with its parents), empty, or an earlier aeromanip
     result (it holds meta.json, and is replaced)."""
     dest = Path(dest)
-    if dest.exists() and not dest.is_dir():
-        raise ConfigError(f"output '{dest}': exists and is not a folder")
-    if dest.is_dir() and any(dest.iterdir()) and not (dest / MARKER).exists():
-        raise ConfigError(f"output '{dest}': exists and is not an aeromanip result folder; choose another --out")
+    check_path(dest, "output")  # a name too long for the file system, before anything else
+    if len(dest.name) > 200:  # the temporary folder beside it adds a prefix and a suffix to the name
+        raise ConfigError(f"output '{show_path(dest)}': its name is too long (at most 200 characters)")
+    st = path_stat(dest, "output")
+    if st is not None and not dest.is_dir():
+        raise ConfigError(f"output '{show_path(dest)}': exists and is not a folder")
+    if st is not None and any(dest.iterdir()) and not (dest / MARKER).exists():
+        raise ConfigError(f"output '{show_path(dest)}': exists and is not an aeromanip result folder; "
+                          "choose another --out")
     ancestor = dest.absolute().parent
-    while not ancestor.exists():
+    while path_stat(ancestor, "output") is None:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise ConfigError(f"output '{dest}': cannot be created, '{ancestor}' is not a folder")
@@ -118,21 +125,47 @@ def atomic_folder(dest: Path) -> Iterator[Path]:
         raise
 
 
+def rerun_config(result):
+    """The run's configuration with what the command line chose written into it: the controller
+    (``control.controller``), the seed (``simulation.seed``) and the plant (``simulation.plant``),
+    so ``aeromanip run DIR/scenario.toml --config DIR/config.toml`` runs the same run again."""
+    import dataclasses
+
+    cfg = result.cfg
+    return dataclasses.replace(
+        cfg,
+        control=dataclasses.replace(cfg.control, controller=result.controller),
+        simulation=dataclasses.replace(cfg.simulation, seed=int(result.seed), plant=result.plant),
+    )
+
+
+def rerun_scenario(result):
+    """The scenario as it ran, without its ``config`` overrides: they are in config.toml already,
+    and applied again they would undo a ``--set`` of the same field."""
+    import dataclasses
+
+    return dataclasses.replace(result.scenario, config=())
+
+
 def write_run_files(result, folder: Path) -> None:
     """Write one run's files into ``folder`` (which the caller makes atomic)."""
     folder = Path(folder)
-    meta = dict(result.meta(), command=" ".join(sys.argv))
+    vehicle = "" if result.vehicle.file is None else f" --vehicle {result.vehicle.file}"
+    meta = dict(result.meta(), command=" ".join(sys.argv),
+                rerun=f"aeromanip run DIR/scenario.toml --config DIR/config.toml --out NEW{vehicle}")
+    cfg = rerun_config(result)
     with h5py.File(folder / "timeseries.h5", "w") as f:
         for k, v in meta.items():
             f.attrs[k] = json.dumps(v) if isinstance(v, dict) else v  # HDF5 attributes hold no mappings
-        f.attrs["config_toml"] = to_toml(result.cfg)
+        f.attrs["config_toml"] = to_toml(cfg)
         if result.plan.object_position is not None:
             f.attrs["object_position_m"] = result.plan.object_position
         for name, data, units, desc in _datasets(result):
             d = f.create_dataset(name, data=np.ascontiguousarray(data))
             d.attrs["units"] = units
             d.attrs["description"] = desc
-    (folder / "config.toml").write_text(to_toml(result.cfg) + "\n", encoding="utf-8")
+    (folder / "config.toml").write_text(to_toml(cfg) + "\n", encoding="utf-8")
+    (folder / "scenario.toml").write_text(to_toml(rerun_scenario(result)) + "\n", encoding="utf-8")
     (folder / "scenario.json").write_text(json.dumps(to_document(result.scenario), indent=2) + "\n", encoding="utf-8")
     (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     (folder / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n", encoding="utf-8")
@@ -145,12 +178,77 @@ def write_run(result, dest: Path) -> Path:
     return Path(dest)
 
 
+def expected_datasets() -> tuple[str, ...]:
+    """Names of the datasets every run's timeseries.h5 holds (what plot and animate read)."""
+    names = []
+    for f in LOG_ROW:
+        if f.layout is not None:
+            names += [g.dataset for g in f.layout if g.dataset]
+        elif f.dataset:
+            names.append(f.dataset)
+    return (*names, "euler", "J_tot")
+
+
+MAX_META_BYTES = 1 << 20
+
+
+def read_run_meta(folder: Path) -> dict:
+    """A run folder's meta.json, checked: a JSON object naming a scenario (a safe file name,
+    since figures are named after it) and a controller; raises :class:`ResultsError`."""
+    folder = Path(folder)
+    meta = read_json_file(folder / MARKER, "result file", error=ResultsError, limit=MAX_META_BYTES)
+    if not isinstance(meta, dict) or not isinstance(meta.get("scenario"), str) \
+            or not isinstance(meta.get("controller"), str):
+        raise ResultsError(f"result '{show_path(folder)}': {MARKER} is not an aeromanip run's (no scenario/controller)")
+    safe_name(meta["scenario"], f"result '{show_path(folder)}': {MARKER} scenario", ResultsError)
+    safe_name(meta["controller"], f"result '{show_path(folder)}': {MARKER} controller", ResultsError)
+    return meta
+
+
 def load_timeseries(folder: Path) -> dict[str, np.ndarray]:
-    """Every dataset of a run's timeseries.h5 as arrays, plus ``attrs`` (file attributes)."""
+    """Every dataset of a run's timeseries.h5 as arrays, plus ``attrs`` (file attributes).
+
+    Checked, since plot and animate trust what they get: a regular HDF5 file holding every
+    expected dataset as a numeric array with one row per sample (the same count for all, at
+    least one), and the run's configuration as TOML. Anything else is a :class:`ResultsError`."""
+    import stat
+
     path = Path(folder) / "timeseries.h5"
-    if not path.exists():
-        raise ConfigError(f"result '{folder}': no timeseries.h5 (not an aeromanip run folder)")
-    with h5py.File(path, "r") as f:
-        out = {k: f[k][()] for k in f.keys()}
-        out["attrs"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+    where = f"result '{show_path(folder)}': timeseries.h5"
+    st = path_stat(path, "result file", ResultsError)
+    if st is None:
+        raise ResultsError(f"result '{show_path(folder)}': no timeseries.h5 (not an aeromanip run folder)")
+    if not stat.S_ISREG(st.st_mode):
+        raise ResultsError(f"{where}: is not a regular file")
+    try:
+        with h5py.File(path, "r") as f:
+            missing = [k for k in expected_datasets() if k not in f or not isinstance(f[k], h5py.Dataset)]
+            if missing:
+                raise ResultsError(f"{where}: has no dataset {', '.join(missing[:3])}"
+                                   f"{' ...' if len(missing) > 3 else ''} (not an aeromanip run's, or damaged)")
+            out = {k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset)}
+            out["attrs"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+    except ResultsError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:  # h5py's errors for a damaged file
+        raise ResultsError(f"{where}: cannot be read as HDF5 ({type(exc).__name__}: {str(exc)[:120]})") from None
+    n, first = None, ""
+    for k in expected_datasets():
+        a = out[k]
+        if not isinstance(a, np.ndarray) or a.ndim == 0 or not np.issubdtype(a.dtype, np.number):
+            raise ResultsError(f"{where}: dataset {k} is not a numeric array")
+        if n is None:
+            n, first = a.shape[0], k
+        if a.shape[0] != n or n == 0:
+            raise ResultsError(f"{where}: dataset {k} has {a.shape[0]} samples, {first} has {n}")
+    text = out["attrs"].get("config_toml")
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", "replace")
+    if not isinstance(text, str):
+        raise ResultsError(f"{where}: has no config_toml attribute (the run's configuration)")
+    cfg_doc = parse_toml(text, f"{where} config_toml", ResultsError)
+    rotors = cfg_doc.get("rotors")
+    if not isinstance(rotors, dict) or not isinstance(rotors.get("radius"), (int, float)):
+        raise ResultsError(f"{where}: config_toml is not an aeromanip configuration (no rotors.radius)")
+    out["attrs"]["config_toml"] = text
     return out

@@ -12,7 +12,6 @@ arrays for the compiled loop and, with a reach, the reach pose by numerical inve
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -21,9 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from aeromanip.config.loader import ConfigError, build, merge, read_toml
+from aeromanip.config.loader import ConfigError, build, check_run_length, merge, read_toml
 from aeromanip.config.schema import Config
 from aeromanip.control.references import position_reference
+from aeromanip.io.safe import parse_toml, path_stat, safe_name
+from aeromanip.model import chain as C
 from aeromanip.model import ik
 from aeromanip.model.chain import pack_chain
 from aeromanip.scenarios.schema import Scenario
@@ -43,23 +44,30 @@ def builtin_scenarios() -> dict[str, str]:
 
 
 def _parse_text(text: str, origin: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file '{origin}': invalid TOML: {exc}") from None
+    return parse_toml(text, f"scenario file '{origin}'")
 
 
 def scenario_document(name_or_path: str | Path) -> dict[str, Any]:
     """The raw TOML document of a shipped scenario (by name) or a scenario file, per-vehicle
     tables included."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return read_toml(p)
-    res = resources.files("aeromanip.data.scenarios").joinpath(f"{name_or_path}.toml")
-    if not res.is_file():
+    if p.suffix == ".toml" or path_stat(p, "scenario") is not None:
+        return read_toml(p, "scenario file")
+    text = str(name_or_path)
+    res = resources.files("aeromanip.data.scenarios").joinpath(f"{text}.toml")
+    # a shipped scenario is a plain name: '../x' must not reach outside the package
+    if not _is_plain(text) or not res.is_file():
         known = ", ".join(builtin_scenarios())
         raise ConfigError(f"scenario '{name_or_path}': unknown (known: {known}; or give a .toml file)")
     return _parse_text(res.read_text(encoding="utf-8"), f"{name_or_path}.toml")
+
+
+def _is_plain(text: str) -> bool:
+    try:
+        safe_name(text, "scenario")
+    except ConfigError:
+        return False
+    return True
 
 
 def for_vehicle(doc: Mapping[str, Any], vehicle: str | None) -> dict[str, Any]:
@@ -109,7 +117,9 @@ def _increasing(path: str, times: tuple[float, ...]) -> None:
 
 
 def validate_scenario(sc: Scenario) -> None:
-    """Checks within a scenario (lengths, ordering, reach timing); raises ConfigError."""
+    """Checks within a scenario (a name that can be a file name, lengths, ordering, reach
+    timing); raises ConfigError."""
+    safe_name(sc.name, "scenario.name")  # plot and animate name files after it
     r = sc.reference
     _increasing("scenario.reference.times", r.times)
     for name, seq in (("position", r.position), ("yaw_deg", r.yaw_deg)):
@@ -164,7 +174,9 @@ def _vehicle_words(vehicle: str | None) -> str:
 
 def check_for_vehicle(sc: Scenario, cfg: Config, vehicle: str | None = None) -> None:
     """Checks of a scenario against the vehicle it runs on (one angle per joint in every joint
-    waypoint); raises ConfigError naming the field, the expected count and the vehicle."""
+    waypoint, a run length the step cap and the log's memory budget allow); raises ConfigError
+    naming the field, the expected count and the vehicle."""
+    check_run_length(cfg, sc.duration, "scenario.duration")
     n = len(cfg.initial.theta_deg)
     for i, row in enumerate(sc.arm.theta_deg or ()):
         if len(row) != n:
@@ -185,6 +197,44 @@ def reach_pose(
     chain = pack_chain(vehicle_spec(cfg).arm)
     seed = np.radians(cfg.initial.theta_deg) if seed is None else np.asarray(seed, dtype=float)
     return ik.reach_pose(chain, np.asarray(target_body, dtype=float), seed, elbow, what="scenario.object.position")
+
+
+def holding_torque(cfg: Config, theta: np.ndarray, m_load: float) -> np.ndarray:
+    """Joint torques (N m) that hold the arm still at ``theta`` (rad) in level hover, carrying
+    ``m_load`` kg at the end effector: the gravity term G of ``M theta_dd + b = tau``."""
+    arm = vehicle_spec(cfg).arm
+    chain = pack_chain(arm)
+    n = len(cfg.initial.theta_deg)
+    kin = np.zeros(C.KIN_SIZE)
+    C.chain_fk(chain, np.ascontiguousarray(theta, dtype=float), float(m_load), kin)
+    b = np.zeros(max(n, 1))
+    C.chain_bias(kin, np.zeros(max(n, 1)), (0.0, 0.0, -cfg.environment.gravity), np.zeros(6 * max(n, 1)), b)
+    return b[:n]
+
+
+def _check_holding_torque(cfg: Config, arm_wp: list, theta_reach: np.ndarray | None, vehicle: str | None) -> None:
+    """Refuse a task whose arm poses need more torque than the joints have just to hold still:
+    the arm would sag off its waypoints (or drop the load after the grasp) and the task fail
+    for a reason no controller can fix. The poses: every joint waypoint (with the load when it
+    is carried from the start) and the reach pose with the load."""
+    n = len(cfg.initial.theta_deg)
+    if n == 0:
+        return
+    chain = pack_chain(vehicle_spec(cfg).arm)
+    limits = chain[C.CHAIN_HEAD + np.arange(n) * C.CHAIN_STRIDE + C.CJ_TAU]
+    poses = [(np.asarray(w, dtype=float), cfg.load.mass if cfg.load.attached else 0.0, "arm waypoint")
+             for w in arm_wp]
+    if theta_reach is not None:
+        poses.append((theta_reach, cfg.load.mass, "reach pose with the load"))
+    for theta, m_load, what in poses:
+        tau = holding_torque(cfg, theta, m_load)
+        over = np.flatnonzero(np.abs(tau) > limits * (1 + 1e-9))
+        if over.size:
+            k = int(over[0])
+            raise ConfigError(
+                f"arm.torque_limit: joint {k + 1} of {_vehicle_words(vehicle)} needs {abs(tau[k]):.3g} N m to hold "
+                f"the {what} theta = {np.round(np.degrees(theta), 2).tolist()} deg against gravity, more than its "
+                f"limit {limits[k]:.3g} N m (load.mass = {cfg.load.mass:g} kg): the arm would sag")
 
 
 def _reference_at(t: float, ref_t: np.ndarray, ref_wp: np.ndarray) -> np.ndarray:
@@ -226,5 +276,6 @@ def plan(sc: Scenario, cfg: Config, vehicle: str | None = None) -> Plan:
             arm_wp.append(arm_wp[-1])
         arm_t.append(reach_end)
         arm_wp.append(list(theta_reach))
+    _check_holding_torque(cfg, arm_wp, theta_reach, vehicle)
     wp = np.array(arm_wp, dtype=float).reshape(len(arm_t), n)
     return Plan(ref_t, ref_wp, np.array(arm_t), wp, obj, reach_end, theta_reach)
