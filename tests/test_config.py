@@ -285,7 +285,7 @@ BAD_OVERRIDES = [
     pytest.param(["simulation.duration=0.0005"], "simulation.duration", "simulation.dt", id="duration-lt-dt"),
     pytest.param(["arm.link1.com=0.31"], "arm.link1.com", "length", id="com-beyond-link"),
     pytest.param(["arm.link1.com=-0.01"], "arm.link1.com", ">= 0", id="com-negative"),
-    pytest.param(["arm.link1.length=1e300"], "arm.link1.length", "overflow", id="length-overflow"),
+    pytest.param(["arm.link1.length=1e300"], "arm.link1.length", "must lie within +-1e+12", id="length-overflow"),
     pytest.param(['control.controller="lqr"'], "control.controller", "one of", id="string-choice"),
     pytest.param(["control.controller=3"], "control.controller", "expected a string", id="string-type"),
 ]

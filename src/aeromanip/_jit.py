@@ -44,13 +44,19 @@ def _source_keyed_cache_dir() -> str:
     numba invalidates a cached function when *its own* file changes, not when a function it
     calls (and has compiled into itself) changes in another file: after an edit to, say, the
     controller, the cached simulation loop would still run the old controller. Keying the whole
-    cache on the package's sources makes any edit recompile everything once."""
+    cache on the package's sources makes any edit recompile everything once.
+
+    ``NUMBA_CACHE_DIR`` (a cluster's shared or node-local folder) chooses where the cache lives,
+    not whether it is keyed: the folder is ``$NUMBA_CACHE_DIR/aeromanip-HASH``, so edited sources
+    never run stale compiled code there either."""
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if user:
+        return str(Path(user) / f"aeromanip-{source_hash()}")
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "aeromanip"
     return str(base / f"numba-{source_hash()}")
 
 
-if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's explicit choice wins
-    numba.config.CACHE_DIR = _source_keyed_cache_dir()
+numba.config.CACHE_DIR = _source_keyed_cache_dir()
 
 kernel = njit(cache=True, inline="always", _nrt=False, error_model="numpy")
 block = njit(cache=True, _nrt=False, error_model="numpy")

@@ -306,6 +306,7 @@ class Campaign:
         path = self.chunk_path(name)
         if entry is None:
             raise CampaignError(f"campaign '{show_path(self.folder)}': chunk {name} is not finished")
+        self._check_regular(path)
         try:
             data = path.read_bytes()
         except OSError as exc:
@@ -317,11 +318,18 @@ class Campaign:
                                 f"'aeromanip campaign resume {show_path(self.folder)}' reruns it")
         return read_table_bytes(data, self.spec.table_format, self.kinds)
 
+    def _check_regular(self, path: Path) -> None:
+        st = path_stat(path, "campaign", CampaignError)
+        if st is not None and not stat.S_ISREG(st.st_mode):
+            raise CampaignError(f"campaign '{show_path(self.folder)}': chunk {path.name} is not a regular file; "
+                                "remove it, then resume to rerun the chunk")
+
     def damaged(self) -> dict[str, str]:
         """Finished chunks whose files do not match the manifest or the spec: name -> why."""
         out = {}
         for name, entry in self.manifest().items():
             path = self.chunk_path(name)
+            self._check_regular(path)
             if not path.is_file():
                 continue
             why = self._check_rows(name, entry, path.read_bytes())
@@ -422,7 +430,7 @@ class Campaign:
         (:meth:`read_chunk`)."""
         order = {c.name: i for i, c in enumerate(self.spec.chunks())}
         manifest = self.manifest()
-        names = sorted((n for n in manifest if self.chunk_path(n).is_file()), key=lambda n: order[n])
+        names = sorted((n for n in manifest if self.chunk_path(n).exists()), key=lambda n: order[n])
         return concat([self.read_chunk(n, manifest[n]) for n in names], self.kinds)
 
     @property

@@ -94,8 +94,10 @@ def _drawing(folder: Path) -> Iterator[None]:
     is a damaged result folder, named in one line, not a traceback from deep inside matplotlib."""
     try:
         yield
-    except AeromanipError:
+    except ResultsError:
         raise
+    except AeromanipError as exc:  # the run's stored configuration does not load: name the folder
+        raise ResultsError(f"result '{show_path(folder)}': its configuration does not load: {exc}") from None
     except (KeyError, ValueError, IndexError, TypeError) as exc:
         raise ResultsError(f"result '{show_path(folder)}': its files do not hold a run aeromanip can draw "
                            f"({type(exc).__name__}: {str(exc)[:120]})") from None

@@ -9,6 +9,7 @@ is; :func:`vehicle_summary` adds rotors, joints and actuation.
 from __future__ import annotations
 
 import hashlib
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -37,9 +38,13 @@ def resolve_vehicle(name_or_path: str | Path) -> Path:
     if text in shipped:
         return shipped[text]
     p = Path(text)
-    if p.suffix == ".toml" or len(p.parts) > 1 or p.exists():
-        if not p.is_file():
-            raise VehicleError(f"vehicle '{text}': no such file")
+    from aeromanip.io.safe import path_stat, show_path
+
+    st = path_stat(p, "vehicle", VehicleError)  # a path too long to look up is one line, not OSError
+    if p.suffix == ".toml" or len(p.parts) > 1 or st is not None:
+        if st is None or not stat.S_ISREG(st.st_mode):
+            raise VehicleError(f"vehicle '{show_path(text)}': "
+                               + ("no such file" if st is None else "is not a regular file"))
         return p
     raise VehicleError(f"vehicle '{text}': unknown (shipped: {', '.join(shipped)}; or give a .toml file)")
 
