@@ -226,9 +226,13 @@ def test_one_process_per_campaign_folder(tmp_path, capsys):
 def test_ctrl_c_saves_what_is_done_and_says_how_to_resume(tmp_path):
     spec_path = write_spec(tmp_path, MISMATCH, runs=48, chunk_size=2)
     out = tmp_path / "camp"
+    # A test runner started in the background (``pytest &``, nohup, some CI shells) inherits an
+    # ignored SIGINT, and an ignored signal stays ignored across exec: Python would then install no
+    # KeyboardInterrupt handler and the signal below would do nothing. The child gets the default
+    # disposition back, as a process started from an interactive shell has.
     proc = subprocess.Popen([sys.executable, "-m", "aeromanip.cli.main", "campaign", "run", str(spec_path),
                              "--out", str(out), "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if (out / "chunks").is_dir() and len(list((out / "chunks").glob("*.parquet"))) >= 2:

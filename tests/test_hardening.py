@@ -197,8 +197,8 @@ def test_a_load_the_joints_cannot_hold_is_refused(capsys, tmp_path):
                                  "arm.torque_limit")
     assert "joint 1" in line and "sag" in line
     # the same load with joints strong enough is accepted (the check is the torque, not the mass)
-    from aeromanip.sim.assemble import resolve_run
     from aeromanip.scenarios.loader import holding_torque, plan
+    from aeromanip.sim.assemble import resolve_run
 
     sc, cfg, _ = resolve_run("grab", None, None, ["load.mass=3", "arm.torque_limit=[40.0, 40.0]"])
     pl = plan(sc, cfg)
