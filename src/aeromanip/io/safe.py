@@ -105,7 +105,7 @@ def read_text(path: str | os.PathLike[str], what: str, limit: int = MAX_INPUT_BY
     try:
         return b"".join(chunks).decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{what} '{shown}': not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise error(f"{what} '{shown}': cannot read: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
 def nesting_depth(obj: Any) -> int:
