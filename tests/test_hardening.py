@@ -80,6 +80,23 @@ def test_inputs_must_be_regular_files_of_bounded_size(tmp_path, capsys, kind, ro
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.parametrize("urdf", ["/dev/zero", "{tmp}/fifo.urdf", "{tmp}/" + LONG + ".urdf", "{tmp}/big.urdf"])
+def test_urdf_files_are_checked_too(tmp_path, capsys, urdf):
+    os.mkfifo(tmp_path / "fifo.urdf")
+    with open(tmp_path / "big.urdf", "wb") as f:
+        f.truncate(MAX_INPUT_BYTES + 1)
+    path = urdf.replace("{tmp}", str(tmp_path))
+    assert_one_line_error(capsys, ["inspect", "--set", f'arm.urdf="{path}"'], "urdf" if "big" not in urdf else "bytes")
+
+
+def test_reproduce_refuses_before_any_progress_line(tmp_path, capsys):
+    """Every input error of reproduce comes before its first progress line, the reach pose's
+    holding torque too (a check made when the plan is made)."""
+    assert_one_line_error(capsys, ["reproduce", "--set", "load.mass=3", "--out", str(tmp_path / "r")],
+                          "arm.torque_limit")
+    assert not (tmp_path / "r").exists()
+
+
 def test_a_fifo_never_blocks_a_subprocess(tmp_path):
     """The FIFO case as a user meets it: without the regular-file check it blocks forever."""
     p = tmp_path / "pipe.toml"

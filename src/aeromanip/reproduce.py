@@ -25,6 +25,7 @@ from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
 from aeromanip.io.results import MARKER, atomic_folder, load_timeseries, read_run_meta, write_run_files
 from aeromanip.runner import resolve, run_scenario
+from aeromanip.scenarios.loader import plan
 from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.vehicle.catalog import choose_vehicle
 from aeromanip.viz.animate import animate
@@ -106,8 +107,8 @@ def reproduce(
     everything into ``out``; returns the metrics."""
     t_start = time.perf_counter()
     choice = choose_vehicle(vehicle)
-    for sc in SCENARIOS:  # every input error before any work or output
-        resolve(sc, config, overrides, vehicle)
+    for sc in SCENARIOS:  # every input error before any work or output (a reach the arm cannot hold too)
+        plan(*resolve(sc, config, overrides, vehicle))
     if plant not in PLANT_NAMES:
         raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     metrics: dict[str, dict[str, dict]] = {}

@@ -72,7 +72,10 @@ def choose_vehicle(vehicle: str | Path | None) -> VehicleChoice:
         return VehicleChoice(DEFAULT_VEHICLE, None, None)
     path = resolve_vehicle(vehicle)
     name = str(vehicle) if str(vehicle) in shipped_vehicles() else path.stem
-    return VehicleChoice(name, str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest())
+    from aeromanip.io.safe import read_text
+
+    data = read_text(path, "vehicle file", error=VehicleError).encode("utf-8")  # bounded: not a 10 GB file
+    return VehicleChoice(name, str(path.resolve()), hashlib.sha256(data).hexdigest())
 
 
 def vehicle_description(path: str | Path) -> str:

@@ -168,10 +168,15 @@ def read_urdf_chain(path: str | Path, tip_link: str | None = None, pivot: Vec3 =
     only leaf link) as an :class:`UrdfArm`; raises :class:`VehicleError` on bad input."""
     p = Path(path)
     rd = _Reader(p)
-    if not p.is_file():
-        raise rd.fail("", "not found" if not p.exists() else "is not a file")
+    from aeromanip.io.safe import path_stat, read_text
+
+    st = path_stat(p, "URDF file", VehicleError)  # a path too long to look up is one line, not OSError
+    if st is None or not p.is_file():
+        raise rd.fail("", "not found" if st is None else "is not a file")
+
+    text = read_text(p, "URDF file", error=VehicleError)  # a regular file of bounded size
     try:
-        root = ET.parse(p).getroot()
+        root = ET.fromstring(text)
     except ET.ParseError as exc:
         raise rd.fail("", f"not valid XML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
