@@ -383,6 +383,15 @@ def test_uniform_range_of_1e308_is_refused(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
 
 
+@pytest.mark.parametrize("workers", ["0", "-1", "1000000000"])
+def test_worker_counts(tmp_path, capsys, workers):
+    spec = write_spec(tmp_path / "s")
+    before = snapshot(tmp_path)
+    assert_one_line_error(capsys, ["campaign", "run", str(spec), "--out", str(tmp_path / "c"),
+                                   "--executor", "dask", "--workers", workers], "--workers")
+    assert snapshot(tmp_path) == before
+
+
 @pytest.mark.parametrize("scheduler", ["foo", "tcp://", "tcp://a b:1", "http://x:1", "x" * 5000])
 def test_dask_scheduler_is_checked_before_the_folder(tmp_path, capsys, scheduler):
     spec = write_spec(tmp_path / "s")
@@ -489,7 +498,8 @@ def test_a_chunk_copied_over_another_is_caught_even_without_the_manifest(camp, c
     b.write_bytes(a.read_bytes())
     assert_one_line_error(capsys, ["campaign", "report", str(camp.folder), "--no-figures"], "pd-00002")
     (camp.folder / MANIFEST).unlink()  # a folder from before the manifest: the run ids still tell
-    assert "pd-00002" not in camp.done()
+    legacy = open_campaign(camp.folder, allow_code_change=True)
+    assert "pd-00002" not in legacy.done() and "pd-00000" in legacy.done()
     _resume_with_fake_chunks(camp, capsys, monkeypatch, expect_rerun={"pd-00002"})
 
 
@@ -551,8 +561,23 @@ def test_damaged_campaign_json(camp, capsys, content):
         assert_one_line_error(capsys, ["campaign", cmd, str(camp.folder)], "campaign.json")
 
 
-def test_damaged_manifest(camp, capsys):
-    (camp.folder / MANIFEST).write_text('{"chunks": 3}')
+def test_damaged_manifest(camp, capsys, monkeypatch):
+    """A manifest line cut short by a kill or garbled: its chunk is not done and runs again."""
+    lines = (camp.folder / MANIFEST).read_text().splitlines()
+    assert len(lines) == 6
+    lines[2] = lines[2][: len(lines[2]) // 2]
+    lines[4] = "[" * 5000
+    (camp.folder / MANIFEST).write_text("\n".join(lines))  # and the last line without its newline
+    names = [json.loads(x)["name"] for i, x in enumerate((camp.folder / MANIFEST).read_text().splitlines())
+             if i not in (2, 4)]
+    assert open_campaign(camp.folder, allow_code_change=True).done() == set(names)
+    _resume_with_fake_chunks(camp, capsys, monkeypatch, expect_rerun={c.name for c in camp.spec.chunks()}
+                             - set(names))
+
+
+def test_manifest_special_file(camp, capsys):
+    (camp.folder / MANIFEST).unlink()
+    os.mkfifo(camp.folder / MANIFEST)
     assert_one_line_error(capsys, ["campaign", "report", str(camp.folder)], MANIFEST)
 
 

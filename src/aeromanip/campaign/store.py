@@ -3,7 +3,7 @@
 ::
 
     DIR/campaign.json        resolved spec, version, source hash, table format, column kinds
-    DIR/manifest.json        per finished chunk: its runs, controller and the SHA-256 of its files
+    DIR/manifest.jsonl       per finished chunk, one JSON line: its runs, controller, SHA-256 of its files
     DIR/spec.toml            the campaign file as given (for the record)
     DIR/chunks/NAME.parquet  one per finished chunk (or .csv without pyarrow), NAME = controller-index
     DIR/chunks/NAME.h5       its trajectories, when the spec keeps them (written before the table)
@@ -44,7 +44,7 @@ from aeromanip.errors import AeromanipError, CampaignError
 from aeromanip.io.safe import check_path, path_stat, read_json_file, show_path
 
 MARKER = "campaign.json"
-MANIFEST = "manifest.json"
+MANIFEST = "manifest.jsonl"
 CHUNKS = "chunks"
 TMP_PREFIX = ".tmp-"
 LOCK = ".lock"
@@ -214,6 +214,7 @@ class Campaign:
         self.kinds = column_kinds(spec)
         self._lock_fd: int | None = None
         self._names = {c.name: c for c in spec.chunks()}
+        self._manifest: dict[str, dict] | None = None
 
     @property
     def chunk_dir(self) -> Path:
@@ -232,18 +233,33 @@ class Campaign:
         return self.folder / MANIFEST
 
     def manifest(self) -> dict[str, dict]:
-        """Finished chunks: name -> {controller, start, stop, sha256, trajectories_sha256}. A
-        folder from before the manifest existed gets one from its chunk files whose rows are the
-        spec's (their checksums taken as they are now)."""
+        """Finished chunks: name -> {name, controller, start, stop, sha256, trajectories_sha256}.
+
+        One JSON line per chunk, appended (and flushed to disk) after the chunk's files, so a
+        chunk's record costs the same in the first chunk and the ten-thousandth; a line a kill
+        cut short does not parse and its chunk simply runs again. Read once per process (one
+        process holds the folder) and kept up to date by :meth:`write_chunk`. A folder from
+        before the manifest existed gets one from its chunk files whose rows are the spec's."""
+        if self._manifest is None:
+            self._manifest = self._read_manifest()
+        return dict(self._manifest)
+
+    def _read_manifest(self) -> dict[str, dict]:
+        from aeromanip.io.safe import read_text
+
         st = path_stat(self.manifest_path, "campaign file", CampaignError)
         if st is None:
             return self._legacy_manifest()
-        doc = read_json_file(self.manifest_path, "campaign file", CampaignError, limit=MAX_CAMPAIGN_JSON)
-        chunks = doc.get("chunks") if isinstance(doc, dict) else None
-        if not isinstance(chunks, dict) or not all(isinstance(v, dict) for v in chunks.values()):
-            raise CampaignError(f"campaign '{show_path(self.folder)}': {MANIFEST} is damaged (no chunks table); "
-                                f"remove it and resume to rerun every chunk")
-        return {k: v for k, v in chunks.items() if k in self._names}
+        text = read_text(self.manifest_path, "campaign file", limit=MAX_CAMPAIGN_JSON, error=CampaignError)
+        out: dict[str, dict] = {}
+        for line in text.splitlines():
+            try:
+                entry = json.loads(line)
+            except (ValueError, RecursionError):
+                continue  # a line cut short by a kill: that chunk is not done
+            if isinstance(entry, dict) and isinstance(entry.get("name"), str) and entry["name"] in self._names:
+                out[entry["name"]] = entry
+        return out
 
     def _legacy_manifest(self) -> dict[str, dict]:
         out = {}
@@ -259,7 +275,7 @@ class Campaign:
 
     def _entry(self, name: str, table: bytes) -> dict:
         c = self._names[name]
-        entry = {"controller": c.controller, "start": c.start, "stop": c.stop,
+        entry = {"name": name, "controller": c.controller, "start": c.start, "stop": c.stop,
                  "sha256": hashlib.sha256(table).hexdigest()}
         tp = self.trajectory_path(name)
         if self.spec.trajectory_rate > 0 and tp.is_file():
@@ -267,8 +283,26 @@ class Campaign:
         return entry
 
     def _write_manifest(self, chunks: dict[str, dict]) -> None:
-        doc = {"format": 1, "chunks": dict(sorted(chunks.items()))}
-        _write_atomic(self.manifest_path, json.dumps(doc, indent=1).encode("utf-8"))
+        """Replace the manifest whole (after dropping damaged chunks; rare)."""
+        lines = "".join(json.dumps(chunks[k]) + "\n" for k in sorted(chunks))
+        _write_atomic(self.manifest_path, lines.encode("utf-8"))
+        self._manifest = dict(chunks)
+
+    def _append_manifest(self, entry: dict) -> None:
+        """Add one chunk's line at the end, flushed to disk before the chunk counts as done."""
+        if self._manifest is not None and not self.manifest_path.exists():
+            self._write_manifest(self._manifest)  # a folder from before the manifest: write what it has
+        with open(self.manifest_path, "ab") as f:
+            if f.tell() > 0:
+                with open(self.manifest_path, "rb") as r:
+                    r.seek(-1, os.SEEK_END)
+                    if r.read(1) != b"\n":  # a line a kill cut short: start a fresh one
+                        f.write(b"\n")
+            f.write((json.dumps(entry) + "\n").encode("utf-8"))
+            f.flush()
+            os.fsync(f.fileno())
+        if self._manifest is not None:
+            self._manifest[entry["name"]] = entry
 
     def done(self) -> set[str]:
         """Names of the finished chunks (listed in the manifest and their table file present)."""
@@ -394,13 +428,12 @@ class Campaign:
     def write_chunk(self, res: ChunkResult) -> None:
         """The chunk's trajectories, its table, then its manifest entry: a chunk killed before the
         last step is not done and runs again (to the same rows)."""
-        chunks = self.manifest()
+        self.manifest()  # loaded (or made from a legacy folder's files) before this chunk changes them
         if res.trajectories is not None:
             self._write_trajectories(res)
         data = table_bytes(res.columns, self.kinds, self.spec.table_format)
         _write_atomic(self.chunk_path(res.chunk.name), data)
-        chunks[res.chunk.name] = self._entry(res.chunk.name, data)
-        self._write_manifest(chunks)
+        self._append_manifest(self._entry(res.chunk.name, data))
 
     def _write_trajectories(self, res: ChunkResult) -> None:
         import h5py
@@ -551,7 +584,7 @@ def create(folder: Path, spec: CampaignSpec, command: str = "", keep_lock: bool 
         fd = take_lock(tmp, f"output '{show_path(folder)}'")  # the lock moves with the folder
         (tmp / CHUNKS).mkdir()
         (tmp / "spec.toml").write_text(spec.source, encoding="utf-8")
-        _write_atomic(tmp / MANIFEST, json.dumps({"format": 1, "chunks": {}}).encode("utf-8"))
+        _write_atomic(tmp / MANIFEST, b"")
         # campaign.json last: a temporary folder holding it is a complete start (resume adopts it)
         _write_atomic(tmp / MARKER, json.dumps(meta, indent=1, default=_json_default).encode("utf-8"))
         if folder.exists():

@@ -105,6 +105,9 @@ def resume(args: argparse.Namespace) -> int:
         campaign.unlock()
 
 
+MAX_WORKERS = 4096  # a LocalCluster of 10^9 processes would be started, not refused
+
+
 def _check_executor(args: argparse.Namespace) -> None:
     from aeromanip.campaign.executors import check_scheduler
     from aeromanip.config.loader import ConfigError
@@ -114,6 +117,8 @@ def _check_executor(args: argparse.Namespace) -> None:
     check_scheduler(args.scheduler)  # before any folder is made
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise ConfigError(f"--workers {args.workers}: at most {MAX_WORKERS} (one process or thread each)")
     if args.executor == "dask":
         import importlib.util
 
