@@ -389,3 +389,24 @@ def test_fuzz_copy_is_unchanged_template(template, tmp_path_factory):
     rows = open_campaign(_copy(template, tmp_path_factory), allow_code_change=True).read_runs()
     assert {k: v.tolist() for k, v in rows.items()} == template[1]
     assert copy.deepcopy(template[1])["run"] == [0, 1, 2, 3, 4, 5] * 2
+
+
+@FUZZ
+@given(field=st.sampled_from(LEAVES), value=VALUES, command=st.sampled_from(["inspect", "inspect --json"]))
+def test_fuzz_the_command_line(capsys, field, value, command):
+    """The whole command in this process: exit 0 with output, or exit 2 with one error line; any
+    other exception is a traceback and fails the test."""
+    from aeromanip.cli.main import main
+
+    capsys.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            rc = main([*command.split(), "--set", f"{field}={value}"])
+        except SystemExit as exc:
+            rc = exc.code
+    out, err = capsys.readouterr()
+    if rc == 0:
+        assert out and err == ""
+    else:
+        assert rc == 2 and out == "" and len(err.splitlines()) == 1 and "error" in err, err[-500:]
