@@ -349,9 +349,7 @@ def test_bad_result_folders(tmp_path, capsys, command, meta, h5, reason):
     outside = snapshot(tmp_path.parent)
     line = assert_one_line_error(capsys, [command, str(d)])
     assert re.search(reason, line), line
-    after = snapshot(tmp_path.parent)
-    # nothing outside the result folder; inside it at most the figures folder it was drawing into
-    assert {p for p in after - outside if not p.startswith(str(d))} == set()
+    assert snapshot(tmp_path.parent) == outside  # no figures/ or animation/ half drawn, nothing outside
 
 
 def test_meta_json_special_files(tmp_path, capsys):

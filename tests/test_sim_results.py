@@ -13,6 +13,7 @@ import pytest
 from aeromanip import __version__
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, load_config
+from aeromanip.errors import ResultsError
 from aeromanip.io import results as R
 from aeromanip.model import layout as L
 from aeromanip.model.chain import pack_chain
@@ -136,7 +137,7 @@ def test_run_without_object_has_no_object_attribute(tmp_path: Path) -> None:
 
 
 def test_load_timeseries_refuses_a_non_result(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="no timeseries.h5") as exc:
+    with pytest.raises(ResultsError, match="no timeseries.h5") as exc:  # a result folder's error
         R.load_timeseries(tmp_path)
     assert "\n" not in str(exc.value)
 

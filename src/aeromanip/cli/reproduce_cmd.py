@@ -91,7 +91,22 @@ def _check(folder: Path) -> None:
 def _drawing(folder: Path) -> Iterator[None]:
     """Drawing from files that passed :func:`aeromanip.io.results.load_timeseries`'s checks can
     still meet data no run writes (a dataset of the wrong width, an edited configuration); that
-    is a damaged result folder, named in one line, not a traceback from deep inside matplotlib."""
+    is a damaged result folder, named in one line, not a traceback from deep inside matplotlib.
+    Whatever the failed drawing wrote (a first figure, an empty figures/ folder) is removed."""
+    made = [folder / "figures", folder / "animation"]
+    before = {str(p) for d in made if d.is_dir() for p in [d, *d.rglob("*")]}
+    try:
+        yield
+    except BaseException:
+        new = [p for d in made if d.is_dir() for p in [d, *d.rglob("*")] if str(p) not in before]
+        for p in sorted(new, key=lambda q: len(q.parts), reverse=True):  # files before their folders
+            with contextlib.suppress(OSError):
+                p.rmdir() if p.is_dir() else p.unlink()
+        raise
+
+
+@contextlib.contextmanager
+def _one_line(folder: Path) -> Iterator[None]:
     try:
         yield
     except ResultsError:
@@ -107,7 +122,7 @@ def run_plot(args: argparse.Namespace) -> int:
     from aeromanip.viz.figures import scenario_figures
 
     _check(args.result)
-    with _drawing(args.result):
+    with _drawing(args.result), _one_line(args.result):
         if (args.result / "runs").is_dir():
             paths = draw_collection(args.result, with_animation=False)
             if not paths:
@@ -125,7 +140,7 @@ def run_animate(args: argparse.Namespace) -> int:
     from aeromanip.viz.animate import animate
 
     _check(args.result)
-    with _drawing(args.result):
+    with _drawing(args.result), _one_line(args.result):
         if (args.result / "runs").is_dir():
             coll = load_collection(args.result)
             if not coll:
