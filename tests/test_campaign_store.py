@@ -60,7 +60,9 @@ def test_resume_after_kill_9(tmp_path):
     deadline = time.monotonic() + 300
     chunk_dir = out / "chunks"
     while time.monotonic() < deadline:
-        if chunk_dir.is_dir() and len(list(chunk_dir.glob("*.parquet")) + list(chunk_dir.glob("*.csv"))) >= 3:
+        # a chunk is done once its manifest line is written (after its table file)
+        manifest = out / "manifest.jsonl"
+        if manifest.is_file() and manifest.read_bytes().count(b"\n") >= 3:
             break
         if proc.poll() is not None:
             break

@@ -432,7 +432,11 @@ class Campaign:
         if res.trajectories is not None:
             self._write_trajectories(res)
         data = table_bytes(res.columns, self.kinds, self.spec.table_format)
-        _write_atomic(self.chunk_path(res.chunk.name), data)
+        path = self.chunk_path(res.chunk.name)
+        # a process killed between a chunk's table and its manifest line left the table: the rerun
+        # gives the same bytes (runs are pure functions of the spec), so it is kept as it is
+        if not (path.is_file() and path.read_bytes() == data):
+            _write_atomic(path, data)
         self._append_manifest(self._entry(res.chunk.name, data))
 
     def _write_trajectories(self, res: ChunkResult) -> None:
