@@ -20,7 +20,7 @@ from aeromanip.model.chain import pack_chain
 from aeromanip.vehicle.build import vehicle_spec
 from sim_helpers import run_cached, temp_leftovers
 
-FILES = {"timeseries.h5", "config.toml", "scenario.json", "meta.json", "metrics.json"}
+FILES = {"timeseries.h5", "config.toml", "scenario.toml", "scenario.json", "meta.json", "metrics.json"}
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,9 @@ def test_file_attributes(grab_run, written: Path) -> None:
 
 def test_config_toml_loads_back_to_the_same_config(grab_run, written: Path) -> None:
     cfg = load_config(written / "config.toml")
-    assert cfg == grab_run.cfg
+    # the run's config with what the command line chose recorded in it, so that it reruns exactly
+    assert cfg == R.rerun_config(grab_run)
+    assert (cfg.control.controller, cfg.simulation.seed, cfg.simulation.plant) == ("backstepping", 2, "paper")
     assert cfg.wind.gust_sigma == 0.3
 
 
