@@ -481,11 +481,14 @@ def to_toml(obj: Any) -> str:
         }
         subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
         arrays = {k: v for k, v in table.items() if is_table_array(v)}
-        if name and scalars:
+        # an empty table is written too: a required section with only optional keys ([arm] of a
+        # scenario whose arm holds still) must be there when the file is read back
+        header = bool(name) and (bool(scalars) or not (subtables or arrays))
+        if header:
             lines.append(f"[{name}]")
         for k, v in scalars.items():
             lines.append(f"{k} = {_toml_value(v)}")
-        if name and scalars:
+        if header:
             lines.append("")
         for k, items in arrays.items():
             for item in items:
