@@ -14,7 +14,7 @@ from PIL import Image
 from aeromanip.io.results import load_timeseries
 from sim_helpers import cli, temp_leftovers
 
-RUN_FILES = {"timeseries.h5", "config.toml", "scenario.json", "meta.json", "metrics.json"}
+RUN_FILES = {"timeseries.h5", "config.toml", "scenario.toml", "scenario.json", "meta.json", "metrics.json"}
 FIGS = ("fig4_inertia", "fig5_end_effector", "fig6_attitude", "fig7_position")
 
 
