@@ -649,7 +649,10 @@ def open_campaign(folder: Path, allow_code_change: bool = False) -> Campaign:
         raise CampaignError(f"campaign '{shown}': is not a folder")
     if path_stat(folder / MARKER, "campaign", CampaignError) is None:
         raise CampaignError(f"campaign '{shown}': not a campaign folder (no {MARKER})")
-    meta = read_json_file(folder / MARKER, "campaign file", CampaignError, limit=MAX_CAMPAIGN_JSON)
+    try:
+        meta = read_json_file(folder / MARKER, "campaign file", CampaignError, limit=MAX_CAMPAIGN_JSON)
+    except CampaignError as exc:
+        raise CampaignError(f"campaign '{shown}': {MARKER} is damaged ({exc})") from None
     if not isinstance(meta, dict) or not isinstance(meta.get("spec"), dict):
         raise CampaignError(f"campaign '{shown}': {MARKER} is damaged (no spec)")
     try:
