@@ -40,7 +40,7 @@ from aeromanip.errors import AeromanipError, CampaignError, ConfigError, Results
 from aeromanip.io.safe import MAX_NESTING, nesting_depth, parse_toml, read_json_file, read_text, safe_name
 from hardening_helpers import SHORT, fake_campaign, write_spec
 
-FUZZ = settings(max_examples=100, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 MANY = settings(FUZZ, max_examples=400)  # the cheap, wide ones: every field, every kind of value
 
