@@ -37,7 +37,7 @@ from aeromanip.config.loader import (
 )
 from aeromanip.config.schema import Config
 from aeromanip.errors import AeromanipError, CampaignError, ConfigError, ResultsError
-from aeromanip.io.safe import MAX_NESTING, nesting_depth, parse_toml, read_json_file, read_text, safe_name
+from aeromanip.safeio import MAX_NESTING, nesting_depth, parse_toml, read_json_file, read_text, safe_name
 from hardening_helpers import SHORT, fake_campaign, write_spec
 
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,

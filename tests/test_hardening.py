@@ -19,7 +19,7 @@ from aeromanip.campaign.spec import load_spec
 from aeromanip.campaign.store import LOCK, MANIFEST, TMP_PREFIX, create, open_campaign, take_lock
 from aeromanip.config.loader import MAX_STEPS, load_config, parse_override
 from aeromanip.errors import AeromanipError, CampaignError, ConfigError, ResultsError
-from aeromanip.io.safe import MAX_INPUT_BYTES, safe_name
+from aeromanip.safeio import MAX_INPUT_BYTES, safe_name
 from hardening_helpers import SHORT, assert_one_line_error, cli, fake_campaign, fake_chunk, snapshot, write_spec
 
 LONG = "x" * 300  # beyond NAME_MAX (255) on every common file system

@@ -411,7 +411,7 @@ def scenario_from_document(doc: dict) -> Scenario:
 
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read and check a campaign file; paths in it are relative to the file."""
-    from aeromanip.io.safe import parse_toml, read_text, show_path
+    from aeromanip.safeio import parse_toml, read_text, show_path
 
     path = Path(path)
     text = read_text(path, "campaign file")  # a regular file of bounded size, read once

@@ -41,7 +41,7 @@ from aeromanip.campaign.engine import ChunkResult, column_kinds
 from aeromanip.campaign.spec import CampaignSpec, check_stored_spec, spec_from_stored, spec_to_document
 from aeromanip.config.loader import ConfigError
 from aeromanip.errors import AeromanipError, CampaignError
-from aeromanip.io.safe import check_path, path_stat, read_json_file, show_path
+from aeromanip.safeio import check_path, path_stat, read_json_file, show_path
 
 MARKER = "campaign.json"
 MANIFEST = "manifest.jsonl"
@@ -245,7 +245,7 @@ class Campaign:
         return dict(self._manifest)
 
     def _read_manifest(self) -> dict[str, dict]:
-        from aeromanip.io.safe import read_text
+        from aeromanip.safeio import read_text
 
         st = path_stat(self.manifest_path, "campaign file", CampaignError)
         if st is None:

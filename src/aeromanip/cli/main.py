@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from aeromanip import __version__
 from aeromanip.cli import campaign_cmd, inspect_cmd, list_cmd, reproduce_cmd, run_cmd
 from aeromanip.errors import AeromanipError
-from aeromanip.io.safe import show_path
+from aeromanip.safeio import show_path
 
 EXIT_USAGE = 2
 

@@ -13,8 +13,8 @@ from pathlib import Path
 from aeromanip.cli import add_vehicle_argument, seed_type
 from aeromanip.errors import AeromanipError, ResultsError
 from aeromanip.io.results import MARKER, load_timeseries, read_run_meta
-from aeromanip.io.safe import path_stat, show_path
 from aeromanip.reproduce import draw_collection, reproduce, summary_table
+from aeromanip.safeio import path_stat, show_path
 
 
 def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.ArgumentParser], None]) -> None:

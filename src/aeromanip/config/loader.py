@@ -26,7 +26,7 @@ import numpy as np
 
 from aeromanip.config.schema import Config, Link
 from aeromanip.errors import ConfigError
-from aeromanip.io.safe import MAX_NESTING, nesting_depth, parse_toml, read_toml_file
+from aeromanip.safeio import MAX_NESTING, nesting_depth, parse_toml, read_toml_file
 
 # Bounds every number of every document obeys (a field's own bounds may be tighter): no physical
 # quantity of a vehicle, task or controller here comes near 1e12 in SI units, and products of a
@@ -68,7 +68,7 @@ def default_document() -> dict[str, Any]:
 
 def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """Read a TOML file, turning I/O and syntax problems into one-line :class:`ConfigError`: a
-    regular file of bounded size (:func:`aeromanip.io.safe.read_text`), nesting bounded."""
+    regular file of bounded size (:func:`aeromanip.safeio.read_text`), nesting bounded."""
     return read_toml_file(path, what)
 
 

@@ -31,8 +31,8 @@ import numpy as np
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, to_document, to_toml
 from aeromanip.errors import ResultsError
-from aeromanip.io.safe import check_path, parse_toml, path_stat, read_json_file, safe_name, show_path
 from aeromanip.model.chain import pack_chain
+from aeromanip.safeio import check_path, parse_toml, path_stat, read_json_file, safe_name, show_path
 from aeromanip.sim.layout import LOG_ROW
 from aeromanip.vehicle.build import vehicle_spec
 

@@ -23,10 +23,10 @@ import numpy as np
 from aeromanip.config.loader import ConfigError, build, check_run_length, merge, read_toml
 from aeromanip.config.schema import Config
 from aeromanip.control.references import position_reference
-from aeromanip.io.safe import parse_toml, path_stat, safe_name
 from aeromanip.model import chain as C
 from aeromanip.model import ik
 from aeromanip.model.chain import pack_chain
+from aeromanip.safeio import parse_toml, path_stat, safe_name
 from aeromanip.scenarios.schema import Scenario
 from aeromanip.vehicle.build import vehicle_spec
 

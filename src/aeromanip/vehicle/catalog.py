@@ -38,7 +38,7 @@ def resolve_vehicle(name_or_path: str | Path) -> Path:
     if text in shipped:
         return shipped[text]
     p = Path(text)
-    from aeromanip.io.safe import path_stat, show_path
+    from aeromanip.safeio import path_stat, show_path
 
     st = path_stat(p, "vehicle", VehicleError)  # a path too long to look up is one line, not OSError
     if p.suffix == ".toml" or len(p.parts) > 1 or st is not None:
@@ -72,7 +72,7 @@ def choose_vehicle(vehicle: str | Path | None) -> VehicleChoice:
         return VehicleChoice(DEFAULT_VEHICLE, None, None)
     path = resolve_vehicle(vehicle)
     name = str(vehicle) if str(vehicle) in shipped_vehicles() else path.stem
-    from aeromanip.io.safe import read_text
+    from aeromanip.safeio import read_text
 
     data = read_text(path, "vehicle file", error=VehicleError).encode("utf-8")  # bounded: not a 10 GB file
     return VehicleChoice(name, str(path.resolve()), hashlib.sha256(data).hexdigest())

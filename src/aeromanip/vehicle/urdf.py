@@ -168,7 +168,7 @@ def read_urdf_chain(path: str | Path, tip_link: str | None = None, pivot: Vec3 =
     only leaf link) as an :class:`UrdfArm`; raises :class:`VehicleError` on bad input."""
     p = Path(path)
     rd = _Reader(p)
-    from aeromanip.io.safe import path_stat, read_text
+    from aeromanip.safeio import path_stat, read_text
 
     st = path_stat(p, "URDF file", VehicleError)  # a path too long to look up is one line, not OSError
     if st is None or not p.is_file():
