@@ -237,7 +237,8 @@ def test_ctrl_c_saves_what_is_done_and_says_how_to_resume(tmp_path):
                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
-        if (out / "chunks").is_dir() and len(list((out / "chunks").glob("*.parquet"))) >= 2:
+        manifest = out / "manifest.jsonl"  # a chunk is done once its manifest line is written
+        if manifest.is_file() and manifest.read_bytes().count(b"\n") >= 2:
             break
         time.sleep(0.005)
     proc.send_signal(signal.SIGINT)
