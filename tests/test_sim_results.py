@@ -13,13 +13,14 @@ import pytest
 from aeromanip import __version__
 from aeromanip.analysis.derived import euler_series, inertia_series
 from aeromanip.config.loader import ConfigError, load_config
+from aeromanip.errors import ResultsError
 from aeromanip.io import results as R
 from aeromanip.model import layout as L
 from aeromanip.model.chain import pack_chain
 from aeromanip.vehicle.build import vehicle_spec
 from sim_helpers import run_cached, temp_leftovers
 
-FILES = {"timeseries.h5", "config.toml", "scenario.json", "meta.json", "metrics.json"}
+FILES = {"timeseries.h5", "config.toml", "scenario.toml", "scenario.json", "meta.json", "metrics.json"}
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +111,9 @@ def test_file_attributes(grab_run, written: Path) -> None:
 
 def test_config_toml_loads_back_to_the_same_config(grab_run, written: Path) -> None:
     cfg = load_config(written / "config.toml")
-    assert cfg == grab_run.cfg
+    # the run's config with what the command line chose recorded in it, so that it reruns exactly
+    assert cfg == R.rerun_config(grab_run)
+    assert (cfg.control.controller, cfg.simulation.seed, cfg.simulation.plant) == ("backstepping", 2, "paper")
     assert cfg.wind.gust_sigma == 0.3
 
 
@@ -136,7 +139,7 @@ def test_run_without_object_has_no_object_attribute(tmp_path: Path) -> None:
 
 
 def test_load_timeseries_refuses_a_non_result(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="no timeseries.h5") as exc:
+    with pytest.raises(ResultsError, match="no timeseries.h5") as exc:  # a result folder's error
         R.load_timeseries(tmp_path)
     assert "\n" not in str(exc.value)
 

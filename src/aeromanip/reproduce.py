@@ -23,8 +23,9 @@ from pathlib import Path
 
 from aeromanip import __version__
 from aeromanip.config.loader import ConfigError
-from aeromanip.io.results import MARKER, atomic_folder, write_run_files
+from aeromanip.io.results import MARKER, atomic_folder, read_run_meta, write_run_files
 from aeromanip.runner import resolve, run_scenario
+from aeromanip.scenarios.loader import plan
 from aeromanip.sim.plants import PLANT_NAMES
 from aeromanip.vehicle.catalog import choose_vehicle
 from aeromanip.viz.animate import animate
@@ -78,7 +79,7 @@ def load_collection(folder: Path) -> dict[str, dict[str, dict]]:
     out: dict[str, dict[str, dict]] = {}
     for d in sorted(runs_dir.iterdir()):
         if (d / MARKER).exists():
-            meta = json.loads((d / MARKER).read_text())
+            meta = read_run_meta(d)  # checked: the scenario names files
             out.setdefault(meta["scenario"], {})[meta["controller"]] = load_run(d)
     return out
 
@@ -110,8 +111,8 @@ def reproduce(
     everything into ``out``; returns the metrics."""
     t_start = time.perf_counter()
     choice = choose_vehicle(vehicle)
-    for sc in SCENARIOS:  # every input error before any work or output
-        resolve(sc, config, overrides, vehicle)
+    for sc in SCENARIOS:  # every input error before any work or output (a reach the arm cannot hold too)
+        plan(*resolve(sc, config, overrides, vehicle))
     if plant not in PLANT_NAMES:
         raise ConfigError(f"plant '{plant}': unknown (known: {', '.join(PLANT_NAMES)})")
     metrics: dict[str, dict[str, dict]] = {}
