@@ -13,8 +13,9 @@ from aeromanip.model import layout as L
 from aeromanip.runner import run_scenario
 from aeromanip.scenarios.loader import load_scenario
 from aeromanip.sim import loop as S
+from aeromanip.sim.assemble import assemble_run, resolve_run
 from aeromanip.sim.rng import normal, uniform
-from aeromanip.sim.run import settings_vector
+from aeromanip.sim.run import settings_vector, simulate_settings
 from sim_helpers import LOG_1KHZ, G, replay_step, run_cached, run_settings, tilt_deg
 
 X_THD, X_F = L.x_thd(2), L.x_rotor(2)  # the paper vehicle: 2 joints, then the rotors
@@ -198,7 +199,6 @@ DIVERGE = [
     ("box", "backstepping", ("simulation.box=0.5",), S.STATUS_BOX),
     ("box-on-log-row", "backstepping", ("simulation.box=0.52",), S.STATUS_BOX),  # diverges at step 2130
     ("weak-k2-pd", "pd", ("control.attitude.k2=[0.001,0.001,0.001]",), S.STATUS_BOX),
-    ("huge-rate", "backstepping", ("initial.rate=[1e200, 0.0, 0.0]",), S.STATUS_NONFINITE),
     ("tilt-1khz-log", "backstepping", ("simulation.tilt_limit_deg=0.05", LOG_1KHZ), S.STATUS_TILT),
     ("box-1khz-log", "backstepping", ("simulation.box=0.5", LOG_1KHZ), S.STATUS_BOX),
 ]
@@ -225,6 +225,21 @@ def test_divergence_is_caught_and_the_log_truncated(name, controller, overrides,
     if status == S.STATUS_BOX:
         assert np.all(np.abs(x[:, :3]) <= cfg.simulation.box)
         assert np.max(np.abs(x[-1, :3])) > 0.9 * cfg.simulation.box  # it was on its way out
+
+
+def test_nonfinite_state_is_caught_and_the_log_truncated() -> None:
+    """The non-finite check, below the configuration: a config's numbers are bounded (+-1e12,
+    issue 14), so a start at 1e200 rad/s comes in through the run's initial state itself."""
+    sc, cfg, _ = resolve_run("grab", None)
+    ri = assemble_run(cfg, sc, "backstepping")
+    x0 = ri.setup.x0.copy()
+    x0[L.X_W] = 1e200  # the first RK4 stages overflow
+    p = ri.plan
+    tr = simulate_settings(dataclasses.replace(ri.setup, x0=x0), ri.sv, p.ref_t, p.ref_wp, p.arm_t, p.arm_wp)
+    assert tr.status == S.STATUS_NONFINITE
+    assert S.STATUS_TEXT[tr.status] == tr.reason == "state became non-finite"
+    assert 0 < tr.step < 10
+    assert np.isfinite(tr.log).all()  # rows up to the divergence, none after
 
 
 @pytest.mark.parametrize(
