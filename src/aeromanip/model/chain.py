@@ -675,29 +675,37 @@ def chain_planar_axis(chain: np.ndarray) -> int:
     angle ``phi_k = sum_{j<=k} sign_j theta_j``; else -1 (also without an arm). The planar fast paths
     (:func:`chain_plant_terms`, :func:`chain_planar_inertia`) take ``i = 0`` (axes ``+-e_x``: the paper
     arm, quad-hook, hexa-tilted); other chains take the general path."""
-    n = int(chain[C_N])
+    return chain_planar_axis_at(chain, 0)
+
+
+@kernel
+def chain_planar_axis_at(a: np.ndarray, c0: int) -> int:
+    """:func:`chain_planar_axis` of the packed chain stored at ``a[c0 : c0 + CHAIN_SIZE]`` (the
+    parameter vector at ``P_CHAIN``), read in place: a slice would build a new array struct per call."""
+    n = int(a[c0 + C_N])
     if n == 0:
         return -1
-    i = chain[CHAIN_HEAD + CJ_AXIS_IDX]
+    i = a[c0 + CHAIN_HEAD + CJ_AXIS_IDX]
     if i < 0.0:
         return -1
     for k in range(n):
-        b = CHAIN_HEAD + k * CHAIN_STRIDE
-        if chain[b + CJ_AXIS_IDX] != i or chain[b + CJ_ROT_ID] == 0.0:
+        b = c0 + CHAIN_HEAD + k * CHAIN_STRIDE
+        if a[b + CJ_AXIS_IDX] != i or a[b + CJ_ROT_ID] == 0.0:
             return -1
     return int(i)
 
 
 @kernel
-def _planar_link(chain: np.ndarray, k: int, o: Vec3, cp: float, sp: float, phi: float, th_k: float):
+def _planar_link(chain: np.ndarray, c0: int, k: int, o: Vec3, cp: float, sp: float, phi: float, th_k: float):
     """Link ``k`` of a planar chain about ``e_x`` (:func:`chain_planar_axis` ``= 0``) from the parent's
     joint origin ``o`` and ``cos, sin`` of its angle ``phi`` (the root: ``o`` the pivot, angle 0):
     ``(sign, o_k, phi_k, c, s, p_k, m_k, h_k, J_k)``, the link's joint origin, cumulative angle and its
     cos/sin, CoM, mass, first moment and inertia about O_h (body axes), without the load.
 
     ``R_k = Rot(e_x, phi_k)`` keeps ``I_xx``, turns ``(I_xy, I_xz)`` by ``phi`` and the y-z block by
-    the 2-D congruence: one sin/cos per joint; out-of-plane offsets and products of inertia are kept."""
-    bk = CHAIN_HEAD + k * CHAIN_STRIDE
+    the 2-D congruence: one sin/cos per joint; out-of-plane offsets and products of inertia are kept.
+    The packed chain is read at ``chain[c0:]`` (0, or ``P_CHAIN`` in the parameter vector)."""
+    bk = c0 + CHAIN_HEAD + k * CHAIN_STRIDE
     sg = chain[bk + CJ_AXIS_SIGN]
     xyz = vec3(chain, bk + CJ_XYZ)
     o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
@@ -758,9 +766,9 @@ PLANAR_REC_SIZE = MAX_JOINTS * PR_STRIDE
 
 
 @kernel
-def _planar_plant_terms(
-    chain: np.ndarray, th, thd, w: Vec3, g_body: Vec3, m_load: float, rec: np.ndarray, M: np.ndarray,
-    b: np.ndarray, with_rate: bool = True
+def planar_plant_terms_at(
+    chain: np.ndarray, c0: int, n: int, th, ith: int, thd, ithd: int, w: Vec3, g_body: Vec3, m_load: float,
+    rec: np.ndarray, ir: int, M: np.ndarray, iM: int, b: np.ndarray, ib: int, with_rate: bool = True
 ) -> tuple[Mat3, Vec3, Vec3]:
     """:func:`chain_paper_terms`' ``(J_arm, h_arm, J_dot omega)``, ``M`` and ``b`` for a planar chain
     about ``e_x`` (:func:`chain_planar_axis` ``= 0``), without filling ``kin`` or the subtree forces:
@@ -776,10 +784,16 @@ def _planar_plant_terms(
     outputs against it on random planar chains).
 
     ``with_rate=False`` (a literal at the call, so the compiler drops the code) skips ``J_dot omega``
-    (returned as zeros) for a caller that needs only ``M`` and ``b``."""
-    n = int(chain[C_N])
-    tip = int(chain[C_TIP])
-    o = vec3(chain, C_PIVOT)
+    (returned as zeros) for a caller that needs only ``M`` and ``b``.
+
+    Every array is read in place at an offset: the packed chain at ``chain[c0:]``, ``theta`` at
+    ``th[ith:]``, ``theta_dot`` at ``thd[ithd:]``, the records at ``rec[ir:]``, ``M`` at ``M[iM:]`` and
+    ``b`` at ``b[ib:]`` (the paper plant passes its state, parameter vector and one scratch with
+    their offsets): a numba slice per argument would build an array struct per evaluation. ``n`` is
+    the joint count ``chain[c0 + C_N]``, passed so that a caller can give a constant (the paper
+    plant's 2) and the compiler unroll the passes over the joints."""
+    tip = int(chain[c0 + C_TIP])
+    o = vec3(chain, c0 + C_PIVOT)
     phi = 0.0
     cp = 1.0  # cos, sin of the parent's angle phi_{k-1} (the root frame: body axes)
     sp = 0.0
@@ -794,9 +808,9 @@ def _planar_plant_terms(
     jy = 0.0
     jz = 0.0
     for k in range(n):
-        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, k, o, cp, sp, phi, th[k])
+        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, c0, k, o, cp, sp, phi, th[ith + k])
         if k == tip and m_load != 0.0:  # the load: a point mass at the end effector
-            tl = vec3(chain, C_TIP_OFFSET)
+            tl = vec3(chain, c0 + C_TIP_OFFSET)
             pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
             m += m_load
             h = add(h, scale(pee, m_load))
@@ -806,7 +820,7 @@ def _planar_plant_terms(
         cp = c
         sp = s
         # RNEA forward, base at rest: V += s_k qd, A += (V x s_k) qd
-        qd = thd[k]
+        qd = thd[ithd + k]
         om += sg * qd
         vy += ty * qd
         vz += tz * qd
@@ -815,7 +829,7 @@ def _planar_plant_terms(
         # f = (h x Av + Vw x IVn + Vv x IVf, m Av + Vw x IVf) with IVf = m Vv - h x Vw; n_x, f_y, f_z
         f1 = m * vy - om * h[2]
         f2 = m * vz + om * h[1]
-        r = k * PR_STRIDE
+        r = ir + k * PR_STRIDE
         rec[r + PR_M] = m
         _store3(rec, r + PR_H, h)
         rec[r + PR_J] = J[0][0]
@@ -853,7 +867,7 @@ def _planar_plant_terms(
     Fy = 0.0
     Fz = 0.0
     for j in range(n - 1, -1, -1):  # subtree composites and forces, tip to root
-        r = j * PR_STRIDE
+        r = ir + j * PR_STRIDE
         mS += rec[r + PR_M]
         h0 += rec[r + PR_H]
         h1 += rec[r + PR_H + 1]
@@ -870,18 +884,28 @@ def _planar_plant_terms(
         Fn += rec[r + PR_F]
         Fy += rec[r + PR_F + 1]
         Fz += rec[r + PR_F + 2]
-        b[j] = sg * Fn + (ty * Fy + tz * Fz)
+        b[ib + j] = sg * Fn + (ty * Fy + tz * Fz)
         # CRBA column j: f = I_Sj s_j; only f_n,x and f_f,(y, z) meet s_i
         cn0 = sg * s00 + h1 * tz - h2 * ty
         cf1 = mS * ty - sg * h2
         cf2 = mS * tz + sg * h1
-        M[j * n + j] = sg * cn0 + ty * cf1 + tz * cf2
+        M[iM + j * n + j] = sg * cn0 + ty * cf1 + tz * cf2
         for q in range(j):
-            rq = q * PR_STRIDE
+            rq = ir + q * PR_STRIDE
             v = rec[rq + PR_SG] * cn0 + rec[rq + PR_T] * cf1 + rec[rq + PR_T + 1] * cf2
-            M[q * n + j] = v
-            M[j * n + q] = v
+            M[iM + q * n + j] = v
+            M[iM + j * n + q] = v
     return ((s00, s01, s02), (s01, s11, s12), (s02, s12, s22)), (h0, h1, h2), (jx, jy, jz)
+
+
+@kernel
+def _planar_plant_terms(
+    chain: np.ndarray, th, thd, w: Vec3, g_body: Vec3, m_load: float, rec: np.ndarray, M: np.ndarray,
+    b: np.ndarray, with_rate: bool = True
+) -> tuple[Mat3, Vec3, Vec3]:
+    """:func:`planar_plant_terms_at` with every array from its start (the same arithmetic)."""
+    return planar_plant_terms_at(chain, 0, int(chain[C_N]), th, 0, thd, 0, w, g_body, m_load, rec, 0, M, 0, b, 0,
+                                 with_rate)
 
 
 @kernel
@@ -913,7 +937,7 @@ def chain_planar_inertia(chain: np.ndarray, th, thd, m_load: float) -> tuple[Mat
     d12 = 0.0
     d22 = 0.0
     for k in range(n):
-        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, k, o, cp, sp, phi, th[k])
+        sg, o, phi, c, s, p, m, h, J = _planar_link(chain, 0, k, o, cp, sp, phi, th[k])
         if k == tip and m_load != 0.0:
             tl = vec3(chain, C_TIP_OFFSET)
             pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])

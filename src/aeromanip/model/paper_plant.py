@@ -33,11 +33,12 @@ from aeromanip.model.chain import (
     CHAIN_SIZE,
     CHAIN_STRIDE,
     CJ_MASS,
+    CJ_TAU,
     KIN_SIZE,
     PLANAR_REC_SIZE,
-    chain_plant_terms,
-    chain_plant_terms_planar,
-    chain_torque_sat,
+    chain_paper_terms,
+    chain_planar_axis_at,
+    planar_plant_terms_at,
 )
 from aeromanip.model.layout import (
     D_FORCE,
@@ -77,16 +78,24 @@ WS_PAPER = PW_B + MAX_JOINTS
 @kernel
 def arm_mass(par: np.ndarray) -> float:
     """``m_arm = sum_k m_k + m_load`` (links, then the load while carried), kg."""
+    return arm_mass_n(par, n_joints(par))
+
+
+@kernel
+def arm_mass_n(par: np.ndarray, n: int) -> float:
+    """:func:`arm_mass` with the joint count ``n`` given (a constant where the caller knows it)."""
     m = 0.0
-    for k in range(n_joints(par)):
+    for k in range(n):
         m += par[P_CHAIN + CHAIN_HEAD + k * CHAIN_STRIDE + CJ_MASS]
     return m + par[P_M_LOAD]
 
 
 @kernel
 def joint_torque_sat(tau: float, k: int, par: np.ndarray) -> float:
-    """Joint torque limit ``|tau_k| <= tau_max_k`` (N m), from the packed chain."""
-    return chain_torque_sat(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], k, tau)
+    """Joint torque limit ``|tau_k| <= tau_max_k`` (N m), from the packed chain (read in place, as
+    :func:`~aeromanip.model.chain.chain_torque_sat`)."""
+    lim = par[P_CHAIN + CHAIN_HEAD + k * CHAIN_STRIDE + CJ_TAU]
+    return min(lim, max(-lim, tau))
 
 
 @kernel
@@ -112,7 +121,7 @@ def paper_derivative(
     (world, m/s) at ``D_FORCE``, ``D_TORQUE``, ``D_WIND``; ``par``: parameter vector; ``dx``:
     output; ``ws``: scratch of length ``>= WS_PAPER``.
     """
-    _paper_derivative(1, x, f_cmd, tau_j, dist, par, dx, ws)
+    paper_derivative_body(1, chain_planar_axis_at(par, P_CHAIN) == 0, x, f_cmd, tau_j, dist, par, dx, ws)
 
 
 @entry
@@ -127,34 +136,45 @@ def paper_derivative_planar(
 ) -> None:
     """:func:`paper_derivative` for an arm planar about ``e_x`` (the paper's) only, NaN for any
     other: the general chain pass is not compiled into it (a shorter cold start)."""
-    _paper_derivative(0, x, f_cmd, tau_j, dist, par, dx, ws)
+    paper_derivative_body(0, chain_planar_axis_at(par, P_CHAIN) == 0, x, f_cmd, tau_j, dist, par, dx, ws)
 
 
 @kernel
-def _paper_derivative(general: int, x, f_cmd, tau_j, dist, par, dx, ws) -> None:
-    """:func:`paper_derivative`'s body; ``general`` (a constant where inlined): 1 for any arm,
-    0 for the planar fast path only."""
+def paper_derivative_body(general: int, planar: bool, x, f_cmd, tau_j, dist, par, dx, ws) -> None:
+    """:func:`paper_derivative`'s body, inlined where it is used (the RK4 step inlines it once, in
+    its loop over the stages); ``general`` (a constant where inlined): 1 for any arm, 0 for the
+    planar fast path only (NaN for another arm); ``planar``: ``chain_planar_axis_at(par, P_CHAIN)
+    == 0``, which depends on ``par`` alone (the RK4 step finds it once, not once per stage).
+
+    The planar pass reads the state, the packed chain in ``par`` and the scratch in place at their
+    offsets (no numba slices: each built an array struct, about 10 per evaluation); only the
+    general chain pass, a separate compiled function, takes slices."""
     nj = n_joints(par)
     xthd = X_TH + nj
     q = quat(x, X_Q)
     w = vec3(x, X_W)
-    th = x[X_TH:xthd]
-    thd = x[xthd : xthd + nj]
     g = par[P_G]
     R = rotmat(q)
     gb = gravity_in_body(R, g)
-    kin = ws[PW_KIN:PW_M]
-    M = ws[PW_M : PW_M + nj * nj]
-    fs = ws[PW_FS : PW_FS + 6 * nj]
-    b = ws[PW_B : PW_B + nj]
     # one pass over the chain: J_tot - J_h, m_arm zeta, J_dot omega, and the arm's M and C thd + G
-    if general == 1:
-        J_arm, h_arm, jdw = chain_plant_terms(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], th, thd, w, gb, par[P_M_LOAD],
-                                              kin, M, b, fs)
-    else:
-        J_arm, h_arm, jdw = chain_plant_terms_planar(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], th, thd, w, gb,
-                                                     par[P_M_LOAD], kin, M, b, fs)
-    m_tot = par[P_M_HEXA] + arm_mass(par)
+    if planar and nj == 2:  # the paper arm: a constant joint count, so the passes are unrolled
+        J_arm, h_arm, jdw = planar_plant_terms_at(par, P_CHAIN, 2, x, X_TH, x, X_TH + 2, w, gb, par[P_M_LOAD],
+                                                  ws, PW_KIN, ws, PW_M, ws, PW_B)
+        m_tot = par[P_M_HEXA] + arm_mass_n(par, 2)
+    elif planar:
+        J_arm, h_arm, jdw = planar_plant_terms_at(par, P_CHAIN, nj, x, X_TH, x, xthd, w, gb, par[P_M_LOAD],
+                                                  ws, PW_KIN, ws, PW_M, ws, PW_B)
+        m_tot = par[P_M_HEXA] + arm_mass_n(par, nj)
+    elif general == 1:
+        J_arm, h_arm, jdw = chain_paper_terms(par[P_CHAIN : P_CHAIN + CHAIN_SIZE], x[X_TH:xthd],
+                                              x[xthd : xthd + nj], w, gb, par[P_M_LOAD], ws[PW_KIN:PW_M],
+                                              ws[PW_M : PW_M + nj * nj], ws[PW_B : PW_B + nj],
+                                              ws[PW_FS : PW_FS + 6 * nj])
+        m_tot = par[P_M_HEXA] + arm_mass_n(par, nj)
+    else:  # the planar-only plant handed another arm
+        nan3 = (np.nan, np.nan, np.nan)
+        J_arm, h_arm, jdw = (nan3, nan3, nan3), nan3, nan3
+        m_tot = par[P_M_HEXA] + arm_mass_n(par, nj)
 
     F, tau = acting_wrench(x, f_cmd, par, X_TH + 2 * nj, dx)  # rotor lag state or saturated command
 
@@ -183,18 +203,19 @@ def _paper_derivative(general: int, x, f_cmd, tau_j, dist, par, dx, ws) -> None:
     for k in range(3):
         dx[X_W + k] = wdot[k]
 
-    # arm joints on the body, gravity in body axes: M theta_dd = sat(tau) - (C thd + G)
-    if nj > 0:
+    # arm joints on the body, gravity in body axes: M theta_dd = sat(tau) - (C thd + G), M at
+    # ws[PW_M:] (row-major nj x nj) and C thd + G at ws[PW_B:]
+    for k in range(nj):
+        dx[X_TH + k] = x[xthd + k]
+        ws[PW_B + k] = joint_torque_sat(tau_j[k], k, par) - ws[PW_B + k]
+    if nj == 2:  # the paper arm: the 2 x 2 SPD system directly (no square roots)
+        a0, a1 = solve2(ws[PW_M], ws[PW_M + 1], ws[PW_M + 2], ws[PW_M + 3], ws[PW_B], ws[PW_B + 1])
+        dx[xthd] = a0
+        dx[xthd + 1] = a1
+    elif nj == 1:
+        dx[xthd] = ws[PW_B] / ws[PW_M]
+    elif nj > 2:
+        b = ws[PW_B : PW_B + nj]
+        cholesky_solve(ws[PW_M : PW_M + nj * nj], b, nj)
         for k in range(nj):
-            b[k] = joint_torque_sat(tau_j[k], k, par) - b[k]
-        if nj == 2:  # the paper arm: the 2 x 2 SPD system directly (no square roots)
-            a0, a1 = solve2(M[0], M[1], M[2], M[3], b[0], b[1])
-            b[0] = a0
-            b[1] = a1
-        elif nj == 1:
-            b[0] /= M[0]
-        else:
-            cholesky_solve(M, b, nj)
-        for k in range(nj):
-            dx[X_TH + k] = thd[k]
             dx[xthd + k] = b[k]

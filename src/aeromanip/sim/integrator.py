@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import entry, kernel
-from aeromanip.model.layout import P_N_ROT, P_T_ROT, X_Q, n_joints, x_rotor
+from aeromanip.model.chain import chain_planar_axis_at
+from aeromanip.model.layout import P_CHAIN, P_N_ROT, P_T_ROT, X_Q, n_joints, x_rotor
+from aeromanip.model.paper_plant import paper_derivative_body
 from aeromanip.model.rotors import clip_thrust
 from aeromanip.quat import normalize_inplace
 from aeromanip.sim.plants import PLANT_FULL, PLANT_PAPER, PLANT_PAPER_PLANAR, PLANT_SCRATCH, plant_derivative
@@ -23,15 +25,50 @@ def make_rk4_buffer(nx: int) -> np.ndarray:
 
 
 @kernel
-def _rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
-    """:func:`rk4_step`'s body: inlined where ``plant`` is a constant, only that plant is compiled."""
+def _rk4_finish(x, f_cmd, par, dt, kbuf) -> None:
+    """The RK4 sum ``x += dt/6 (k1 + 2 (k2 + k3) + k4)`` from ``kbuf``'s rows 0-3, then the
+    quaternion renormalised and, without rotor lag, the thrust state set to the saturated command."""
     nx = x.shape[0]
+    h6 = dt / 6.0
+    for i in range(nx):
+        x[i] += h6 * (kbuf[0, i] + 2.0 * (kbuf[1, i] + kbuf[2, i]) + kbuf[3, i])
+    normalize_inplace(x, X_Q)
+    if par[P_T_ROT] <= 0.0:
+        xf = x_rotor(n_joints(par))
+        for i in range(int(par[P_N_ROT])):
+            x[xf + i] = clip_thrust(f_cmd[i], par)
+
+
+@kernel
+def _rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
+    """:func:`rk4_step`'s body: inlined where ``plant`` is a constant, only that plant is compiled.
+
+    The paper plant's derivative (:func:`~aeromanip.model.paper_plant.paper_derivative_body`) is
+    inlined into the step, once, in a loop over the four stages: a call to the compiled
+    ``paper_derivative`` passes its seven arrays as 49 scalars and costs about 100 instructions of
+    the roughly 2,000 of an evaluation. The stage arithmetic is the classical RK4's, operation for
+    operation (``x + (dt/2) k1``, ``x + (dt/2) k2``, ``x + dt k3``): the same numbers bit for bit.
+    Other plants are called through :func:`~aeromanip.sim.plants.plant_derivative`."""
+    nx = x.shape[0]
+    ws = kbuf[5]
+    if plant == PLANT_PAPER or plant == PLANT_PAPER_PLANAR:
+        general = 1 if plant == PLANT_PAPER else 0
+        planar = chain_planar_axis_at(par, P_CHAIN) == 0  # par's alone: once per step
+        xt = kbuf[4]
+        for st in range(4):
+            xs = x if st == 0 else xt  # stage 1 at x, the others at the trial state
+            paper_derivative_body(general, planar, xs, f_cmd, tau_j, dist, par, kbuf[st], ws)
+            if st < 3:
+                a = dt if st == 2 else 0.5 * dt
+                for i in range(nx):
+                    xt[i] = x[i] + a * kbuf[st, i]
+        _rk4_finish(x, f_cmd, par, dt, kbuf)
+        return
     k1 = kbuf[0, :nx]
     k2 = kbuf[1, :nx]
     k3 = kbuf[2, :nx]
     k4 = kbuf[3, :nx]
     xt = kbuf[4, :nx]
-    ws = kbuf[5]
     plant_derivative(plant, x, f_cmd, tau_j, dist, par, k1, ws)
     for i in range(nx):
         xt[i] = x[i] + 0.5 * dt * k1[i]
@@ -42,14 +79,7 @@ def _rk4_step(plant, x, f_cmd, tau_j, dist, par, dt, kbuf) -> None:
     for i in range(nx):
         xt[i] = x[i] + dt * k3[i]
     plant_derivative(plant, xt, f_cmd, tau_j, dist, par, k4, ws)
-    h6 = dt / 6.0
-    for i in range(nx):
-        x[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    normalize_inplace(x, X_Q)
-    if par[P_T_ROT] <= 0.0:
-        xf = x_rotor(n_joints(par))
-        for i in range(int(par[P_N_ROT])):
-            x[xf + i] = clip_thrust(f_cmd[i], par)
+    _rk4_finish(x, f_cmd, par, dt, kbuf)
 
 
 @entry
