@@ -60,7 +60,7 @@ if what in ("paper", "full", "octo"):
     if what == "octo":
         from aeromanip.model.layout import n_joints, x_rotor
         f_cmd = x0[x_rotor(n_joints(par)):].copy() * 1.01
-        tau_j = np.linspace(0.3, -0.2, n_joints(par))
+        tau_j = np.zeros(n_joints(par))  # the arm swinging under gravity (constant torques spin it up to NaN)
     dist = np.zeros(N_DIST)
     kbuf = make_rk4_buffer(x0.size)
     plant = PLANTS[what if what != "octo" else "paper"]
@@ -129,8 +129,8 @@ void cg_dump(void) { CALLGRIND_DUMP_STATS; }
 void cg_stop(void) { CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS; }
 """
 
-# work per timed call: steps, or grabs; octo: the octo-6dof vehicle on the paper plant
-KINDS = {"paper": 20_000, "full": 20_000, "grab": 1, "octo": 20_000}
+# work per timed call: steps, or grabs; octo: the octo-6dof vehicle on the paper plant (2 s: finite)
+KINDS = {"paper": 20_000, "full": 20_000, "grab": 1, "octo": 2_000}
 
 
 def child(tree: Path, what: str, n: int, repeats: int, prefix: list[str] | None = None,
