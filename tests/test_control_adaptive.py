@@ -1,5 +1,5 @@
 """backstepping-adaptive (control/adaptive.py): convergence, boundedness, the Lyapunov function
-of Eq. A4, the projection, and no loss against the paper's backstepping when the load is known."""
+of Eq. A5, the projection, and no loss against the paper's backstepping when the load is known."""
 
 from __future__ import annotations
 
@@ -90,13 +90,17 @@ def test_with_noise_the_load_estimate_does_not_drift_while_holding():
     assert abs(late - early) < 1e-3
 
 
-def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_true: float = 0.5, T: float = 3.0):
-    """The setting of Eq. A1-A6: the paper arm on a level body held still, holding theta_r =
+def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_true: float = 0.5, T: float = 3.0,
+               torque_limit: float | None = None):
+    """The setting of Eq. A1-A6: the paper arm on a level body held still, holding theta_d =
     (-60, 60) deg, the true arm integrated by RK4 (torque held over each arm period), noise-free.
     ``phase``: "load" (gripper closed on ``m_true`` kg, the estimate starting at 0) or "link"
-    (gripper open, link 2's CoM at ``com2_true``). Returns the times and V of Eq. A4 and the estimates."""
-    ccfg = load_config()
-    pcfg = load_config(overrides=[f"arm.link2.com={com2_true}"])
+    (gripper open, link 2's CoM at ``com2_true``); ``torque_limit`` (N m): both joints' limit in
+    plant and model (None: the paper's 4 N m). Returns the times, V of Eq. A5 (with the true arm's
+    M), the estimates and the largest |torque| per joint."""
+    lim = [] if torque_limit is None else [f"arm.torque_limit=[{torque_limit}, {torque_limit}]"]
+    ccfg = load_config(overrides=lim)
+    pcfg = load_config(overrides=[f"arm.link2.com={com2_true}"] + lim)
     cpar = build_cpar(ccfg, "backstepping-adaptive")
     cpar[C.C_DT_ATT] = dt_att
     mpar, par = build_params(ccfg), build_params(pcfg)
@@ -121,11 +125,14 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
 
     d_true = np.array([0.0, pcfg.arm.link2.mass * (com2_true - ccfg.arm.link2.com)])
     lam, h = cpar[C.C_ADAPT_LAMBDA], dt_att / substeps
-    ts, V, est = [], [], []
+    ts, V, est, tau_max = [], [], [], np.zeros(nj)
     n = int(round(T / dt_att))
     for k in range(n + 1):
         th, thd = x[X_TH : X_TH + nj].copy(), x[X_TH + nj : X_TH + 2 * nj].copy()
-        s = -thd + lam * (th_r - th)  # Eq. A2 with theta_r held
+        s = thd + lam * (th - th_r)  # Eq. A1 with theta_d held
+        chain_fk(chain, th, par[P_M_LOAD], kin)
+        chain_mass_matrix(kin, M)
+        sMs = s @ M.reshape(nj, nj) @ s  # the true arm's inertia
         if phase == "load":
             p_err = (cst[C.S_LOAD_EST] - m_true) ** 2 / cpar[C.C_GAMMA_LOAD]
             est.append(cst[C.S_LOAD_EST])
@@ -133,10 +140,11 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
             p_err = np.sum((cst[C.S_LINK_EST : C.S_LINK_EST + nj] - d_true) ** 2) / cpar[C.C_GAMMA_LINK]
             est.append(cst[C.S_LINK_EST : C.S_LINK_EST + nj].copy())
         ts.append(k * dt_att)
-        V.append(0.5 * s @ s + 0.5 * p_err)
+        V.append(0.5 * sMs + 0.5 * p_err)
         if k == n:
             break
         arm_update(k * dt_att, x, wp_t, wp_th, mpar, cpar, cst, tau, tmp)
+        tau_max = np.maximum(tau_max, np.abs(tau))
         for _ in range(substeps):
             a1 = acc(th, thd)
             q1, v1 = th + 0.5 * h * thd, thd + 0.5 * h * a1
@@ -148,24 +156,26 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
             th, thd = th + h / 6 * (thd + 2 * v1 + 2 * v2 + v3), thd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         x[X_TH : X_TH + nj] = th
         x[X_TH + nj : X_TH + 2 * nj] = thd
-    return np.array(ts), np.array(V), np.array(est)
+    return np.array(ts), np.array(V), np.array(est), tau_max
 
 
-@pytest.mark.parametrize("phase, com2_true", [
-    pytest.param("load", L2C, marks=pytest.mark.xfail(strict=True, reason=(
-        "Eq. A1 neglects (M^ - M) thdd; right after the grasp an unknown load's inertia is missing from M^ "
-        "and V rises for ~0.1 s (control/adaptive.py, limits of the argument)"))),
-    ("link", 0.2),
+# the argument of Eq. A6 assumes the torque is applied as computed: holding 0.5 kg at (-60, 60) deg
+# from an estimate of 0 asks up to 5.2 N m of the paper arm's 4 N m joint 1 (measured), so the load
+# phase runs on 8 N m joints and asserts that no torque reached the limit
+@pytest.mark.parametrize("phase, com2_true, torque_limit", [
+    ("load", L2C, 8.0),
+    ("link", 0.2, None),
 ])
-def test_the_lyapunov_function_is_non_increasing_along_a_noise_free_run(phase, com2_true):
-    # Eq. A6 is continuous-time: the explicit Euler step of Eq. A5 and the torque held over an arm
+def test_the_lyapunov_function_is_non_increasing_along_a_noise_free_run(phase, com2_true, torque_limit):
+    # Eq. A6 is continuous-time: the explicit Euler step of Eq. A4 and the torque held over an arm
     # period add O(dt) per-step increases, which must shrink with the period; on a grid of 0.1 s
     # (50 arm periods) V must fall strictly, and V must converge
-    ts, V, _ = fixed_base(phase, com2_true, dt_att=2e-3, substeps=8)
+    ts, V, _, tau_max = fixed_base(phase, com2_true, dt_att=2e-3, substeps=8, torque_limit=torque_limit)
+    assert np.all(tau_max < (4.0 if torque_limit is None else torque_limit))  # no saturation
     grid = V[::50]
     assert np.all(np.diff(grid) < 0.0)
     assert V[-1] < 1e-3 * V[0]
-    _, V_fine, _ = fixed_base(phase, com2_true, dt_att=2e-4, substeps=2)
+    _, V_fine, _, _ = fixed_base(phase, com2_true, dt_att=2e-4, substeps=2, torque_limit=torque_limit)
     assert np.diff(V_fine).max() < 0.2 * max(np.diff(V).max(), 1e-300)
 
 
@@ -243,9 +253,10 @@ def test_pick_and_place_with_an_unknown_load(m_load):
     from the controller the estimate is within 5 % 3 s after the grasp and just before the
     release, the load is placed within 2 cm, and the estimate returns to zero once the gripper
     opens (the reset on the gripper's falling edge), so the vehicle does not fly on with a phantom
-    load. While the arm swings to the place pose the estimate wanders (measured: up to 11 % for
-    0.6 kg, 1 % for 0.1 kg), because Eq. A5 neglects the inertia error (M_hat - M) theta_dd; it
-    is not asserted to stay within 5 % then."""
+    load. From grasp + 3 s to the release, the carry and the swing to the place pose included, it
+    stays within 5 % (measured: at most 4.5 % for 0.6 kg, 1.5 % for 0.1 kg; the law on gravity
+    alone wandered by 11 % there, because it neglected the inertia error (M_hat - M) theta_dd,
+    which the Slotine-Li regressor holds)."""
     hidden = [f"load.mass={m_load}", "control.knows_load=false"]
     tr = run(plant=hidden, ctrl=hidden, scenario="pick-and-place")
     metrics = metrics_dict(tr.metrics, 0.001)
@@ -253,7 +264,8 @@ def test_pick_and_place_with_an_unknown_load(m_load):
     tg = grasp_time(tr)
     released = tr["released"] != 0
     t_release = float(t[np.argmax(released)])
-    assert m_hat[np.searchsorted(t, tg + 3.0)] == pytest.approx(m_load, rel=0.05)
+    carry = (t >= tg + 3.0) & (t < t_release)
+    assert np.all(np.abs(m_hat[carry] / m_load - 1.0) <= 0.05), (m_hat[carry].min(), m_hat[carry].max())
     assert metrics["load_mass_estimate_kg"] == pytest.approx(m_load, rel=0.05)
     assert metrics["placed"] and metrics["place_error_m"] <= 0.02
     assert np.all(m_hat[t > t_release + 0.05] == 0.0)

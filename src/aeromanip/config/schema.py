@@ -229,10 +229,12 @@ class ArmGains:
 
 @dataclass(frozen=True)
 class AdaptiveGains:
-    """``backstepping-adaptive``'s adaptation law (control/adaptive.py, Eq. A5) and projection bounds."""
+    """``backstepping-adaptive``'s adaptation law (control/adaptive.py, Eq. A4) and projection bounds."""
 
-    gamma_load: float = _f("kg^2 s^2", "adaptation gain of the carried load's mass", "positive")
-    gamma_link: float = _f("kg^2 m^2 s^2", "adaptation gain of each link's first-moment error", "positive")
+    gamma_load: float = _f("kg^2 s^2", "adaptation gain of the carried load's mass, per unit of the arm's inertia "
+                           "at the start pose (Gamma = this / m_ref)", "positive")
+    gamma_link: float = _f("kg^2 m^2 s^2", "adaptation gain of each link's first-moment error, per unit of the "
+                           "arm's inertia at the start pose (Gamma = this / m_ref)", "positive")
     load_mass_max: float = _f("kg", "projection: the load mass estimate stays in [0, this]", "positive", max=100.0,
                               why="a multirotor's payload")
     link_moment_max: float = _f("kg m", "projection: |each link's first-moment error estimate| <= this",

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from aeromanip._jit import block, entry, kernel
-from aeromanip.control.adaptive import adapt_arm
+from aeromanip.control.adaptive import adaptive_arm_torque
 from aeromanip.control.arm_control import computed_torque, joint_reference
 from aeromanip.control.attitude import (
     attitude_error,
@@ -430,9 +430,10 @@ def _arm_update(
     nj = n_joints(mpar)
     xthd = X_TH + nj
     if int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
-        # learn the load and the links' first moments, written into the model used below and by
-        # the attitude and position loops (control/adaptive.py)
-        adapt_arm(t, y, wp_t, wp_theta, mpar, cpar, cst, tmp)
+        # Slotine-Li: learn the load and the links' first moments, written into the model that this
+        # torque and the attitude and position loops use (control/adaptive.py); any chain
+        adaptive_arm_torque(t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp)
+        return
     kp = cpar[C_KP_ARM]
     kd = cpar[C_KD_ARM]
     for k in range(nj):

@@ -6,7 +6,7 @@ import numpy as np
 
 from aeromanip.config.schema import Config
 from aeromanip.control import layout as C
-from aeromanip.control.adaptive import adaptation_roots
+from aeromanip.control.adaptive import adaptation_roots, reference_inertia
 from aeromanip.control.attitude import pd_gains
 from aeromanip.control.filters import second_order_transition
 from aeromanip.model.chain import C_N, CHAIN_HEAD, CHAIN_SIZE, CHAIN_STRIDE, CJ_COM
@@ -64,13 +64,17 @@ def build_cpar(cfg: Config, controller: str | None = None) -> np.ndarray:
     if g.kind == C.KIND_BACKSTEPPING_ADAPTIVE:
         ad = c.adaptive
         g.adapt_lambda = adaptation_roots(c.arm.kp, c.arm.kd)[0]
-        g.gamma_load = ad.gamma_load
-        g.gamma_link = ad.gamma_link
+        mpar = build_params(cfg)
+        # Gamma per vehicle: the configured gains are per unit of the arm's inertia at the start
+        # pose (control/adaptive.py, "Gains per vehicle")
+        m_ref = reference_inertia(mpar, np.radians(cfg.initial.theta_deg))
+        g.gamma_load = ad.gamma_load / m_ref
+        g.gamma_link = ad.gamma_link / m_ref
         g.load_mass_max = ad.load_mass_max
         g.link_moment_max = ad.link_moment_max
         # the links' CoMs as the controller's config gives them: the estimates are offsets from these
         # (kept here, not read back from the model, which holds the estimates during a run)
-        chain = build_params(cfg)[P_CHAIN : P_CHAIN + CHAIN_SIZE]
+        chain = mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE]
         nj = int(chain[C_N])
         com = np.zeros((MAX_JOINTS, 3))
         for k in range(nj):
