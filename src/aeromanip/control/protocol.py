@@ -14,7 +14,10 @@ the compiled loop. At each of those instants it gets
   reference (``theta``, ``theta_dot``, ``theta_ddot``), and the controller's model of the
   vehicle at the measured pose: ``mass`` (kg), ``inertia`` J_tot (kg m^2, body axes, about O_h,
   Eq. 11-12), ``inertia_dot`` (kg m^2/s), ``arm_torque`` tau_arm (N m, the arm's gravity torque
-  about O_h, Eq. 8); the load is in them once grasped if ``control.knows_load``;
+  about O_h, Eq. 8); the load is in them once grasped if ``control.knows_load`` (with
+  ``control.controller = "backstepping-adaptive"`` they hold its estimates instead); and the
+  gripper's report ``gripper`` (True while it holds the load) with that law's
+  ``load_mass_estimate`` (kg; NaN for the other laws);
 
 and returns a **command**, one of
 
@@ -81,6 +84,10 @@ CONTROL_INPUT = Layout(
         Field("theta", "MAX_JOINTS", "rad", "joint reference (first n_joints used)"),
         Field("theta_dot", "MAX_JOINTS", "rad/s", "joint rate reference"),
         Field("theta_ddot", "MAX_JOINTS", "rad/s^2", "joint acceleration reference"),
+        # appended: the offsets above are unchanged
+        Field("gripper", 1, "1", "1 while the gripper holds the load (closed and not yet released), else 0"),
+        Field("load_mass_estimate", 1, "kg",
+              "backstepping-adaptive's estimate of the carried load (0 while the gripper is open); NaN for other laws"),
     ],
     FIXED,
 )
@@ -145,8 +152,9 @@ Measurement = StateView  # what a controller gets: the state as the sensors repo
 
 class Reference:
     """What a controller gets besides the measurement (layout :data:`CONTROL_INPUT`): read-only
-    views into the simulator's buffer, valid during the call; ``yaw``, ``f_tot`` and ``mass``
-    are floats, ``inertia`` and ``inertia_dot`` 3 x 3, the joint references ``n_joints`` long."""
+    views into the simulator's buffer, valid during the call; ``yaw``, ``f_tot``, ``mass`` and
+    ``load_mass_estimate`` are floats, ``gripper`` a bool, ``inertia`` and ``inertia_dot``
+    3 x 3, the joint references ``n_joints`` long."""
 
     def __init__(self, ci: np.ndarray, n_joints: int):
         self.vector = _read_only(ci)
@@ -164,6 +172,8 @@ class Reference:
         self._yaw = CONTROL_INPUT.offset("yaw")
         self._f_tot = CONTROL_INPUT.offset("f_tot")
         self._mass = CONTROL_INPUT.offset("mass")
+        self._gripper = CONTROL_INPUT.offset("gripper")
+        self._load = CONTROL_INPUT.offset("load_mass_estimate")
         self.units = {f.name: f.unit for f in CONTROL_INPUT}
 
     @property
@@ -180,6 +190,16 @@ class Reference:
     def mass(self) -> float:
         """The controller's model of the total mass, kg."""
         return float(self.vector[self._mass])
+
+    @property
+    def gripper(self) -> bool:
+        """True while the gripper holds the load (closed and not yet released)."""
+        return bool(self.vector[self._gripper] != 0.0)
+
+    @property
+    def load_mass_estimate(self) -> float:
+        """``backstepping-adaptive``'s estimate of the carried load, kg (NaN for the other laws)."""
+        return float(self.vector[self._load])
 
 
 @dataclass(frozen=True)

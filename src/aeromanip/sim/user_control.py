@@ -33,8 +33,8 @@ from numba import njit, prange
 
 from aeromanip._jit import block
 from aeromanip.control.arm_control import joint_reference
-from aeromanip.control.controller import CW_ALLOC, attitude_update, rotational_model
-from aeromanip.control.layout import C_DT_ATT, C_USE_QUAT_FILTER, N_REF, S_FTOT, S_QD, S_QD_RAW
+from aeromanip.control.controller import CW_ALLOC, attitude_update, load_mass_estimate, rotational_model
+from aeromanip.control.layout import C_DT_ATT, C_USE_QUAT_FILTER, N_REF, S_FTOT, S_GRIPPER, S_QD, S_QD_RAW
 from aeromanip.control.protocol import COMMAND, CONTROL_INPUT, LEVEL_ATTITUDE, LEVEL_THRUSTS, LEVEL_WRENCH
 from aeromanip.control.references import position_reference
 from aeromanip.model.layout import P_M_HEXA, P_N_ROT, n_joints
@@ -75,6 +75,8 @@ CI_ARM_TORQUE = CONTROL_INPUT.offset("arm_torque")
 CI_THETA = CONTROL_INPUT.offset("theta")
 CI_THETA_DOT = CONTROL_INPUT.offset("theta_dot")
 CI_THETA_DDOT = CONTROL_INPUT.offset("theta_ddot")
+CI_GRIPPER = CONTROL_INPUT.offset("gripper")
+CI_LOAD_EST = CONTROL_INPUT.offset("load_mass_estimate")
 N_CI = CONTROL_INPUT.size()
 
 CMD_LEVEL = COMMAND.offset("level")
@@ -115,7 +117,8 @@ def prepare(
     the attitude law left out (events, position loop, arm law, the measurement in ``work``), then
     ``ci`` (CONTROL_INPUT) at that measurement: the reference at ``t = k dt``, the position
     loop's q_d^o and f_tot, the controller's model (mass, J_tot, J_dot, tau_arm) and the arm's
-    joint reference. Returns True at the step the gripper closes."""
+    joint reference, the gripper's report and the adaptive law's load estimate. Returns True at
+    the step the gripper closes."""
     grasp_now = sense(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, EXT_USER)
     nx = x.shape[0]
     nj = n_joints(mpar)
@@ -136,6 +139,10 @@ def prepare(
         ci[CI_THETA + j] = th
         ci[CI_THETA_DOT + j] = thd
         ci[CI_THETA_DDOT + j] = thdd
+    # the gripper's report as sense() gave it to the built-in arm law (sim/loop.py), and what the
+    # adaptive law has learned from it
+    ci[CI_GRIPPER] = cst[S_GRIPPER]
+    ci[CI_LOAD_EST] = load_mass_estimate(cpar, cst)
     return grasp_now
 
 
