@@ -1,13 +1,22 @@
 """Speed of the compiled vector env, fixed action: physics steps/s and env-steps/s (medians).
 
-Side by side on the same machine: the compiled vector env (one prange call per step), Gymnasium's
-``SyncVectorEnv`` over the single env (a Python loop over envs; a smaller N, it is slow), and
-RotorPy's Gymnasium environment (``QuadrotorEnv``, torch-batched, one RK4 step per env step at
-its 100 Hz) when a Python with rotorpy is given (``--rotorpy-python``; rotorpy lives in its own
-venv so the project's stays lean). Each figure is the median of ``--repeats`` timed runs after a
-warm-up; ``uptime``'s load is printed since the machine may be shared.
+Side by side on the same machine: the compiled vector env (one prange call per step) at each of
+``--threads``, Gymnasium's ``SyncVectorEnv`` over the single env (a Python loop over envs; a
+smaller N, it is slow), and RotorPy's Gymnasium environment (``QuadrotorEnv``, torch-batched, one
+RK4 step per env step at its 100 Hz) when a Python with rotorpy is given (``--rotorpy-python``;
+rotorpy lives in its own venv so the project's stays lean). Each figure is the median of
+``--repeats`` timed runs after a warm-up; ``uptime``'s load is printed since the machine may be
+shared.
 
-    PYTHONPATH=src python bench/bench_vector_env.py --num-envs 1024 --rotorpy-python /work/venv-rotorpy/bin/python
+``--base TREE``: the compiled rows also for another checkout's sources (e.g. main), each
+measurement in a child process (``PYTHONPATH=TREE/src``; two versions of the package cannot share
+a process), the two trees' children interleaved over ``--rounds`` rounds so that both see the
+same load; the table gives the median over rounds. ``--profile``: where one step's time goes,
+the compiled kernel alone against the whole ``step`` (Python: action check, autoreset, infos,
+copies) and cProfile's top entries.
+
+    PYTHONPATH=src python bench/bench_vector_env.py --num-envs 1024 --threads 1,2 --base /work/main \
+        --rotorpy-python /work/venv-rotorpy/bin/python
 """
 
 from __future__ import annotations
@@ -17,7 +26,9 @@ import json
 import os
 import statistics
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -105,29 +116,120 @@ def bench_rotorpy(python: str, n_envs: int, n_steps: int, repeats: int, threads:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def profile_step(task: str, n_envs: int, n_steps: int, threads: int) -> None:
+    """Print the median time of one ``step`` and of its compiled kernel alone, and cProfile's top."""
+    import cProfile
+    import pstats
+
+    from aeromanip.envs import AeromanipVectorEnv, kernels
+
+    numba.set_num_threads(threads)
+    venv = AeromanipVectorEnv(n_envs, task)
+    venv.reset(seed=0)
+    a = np.zeros(venv.action_space.shape, dtype=np.float32)
+    venv.step(a)
+    A = np.zeros(venv.action_space.shape)
+    active = np.ones(n_envs, dtype=bool)
+    v = venv._a
+
+    def kernel() -> None:
+        kernels.env_step_batch(
+            venv.setup.plant, A, active, v["x"], v["par"], v["mpar"], v["cpar"], v["cst"], v["sv"], v["ref_t"],
+            v["ref_wp"], v["arm_t"], v["arm_wp"], v["dist"], venv._log, venv._metrics, venv._work, venv._kbuf, v["est"],
+            venv._obs, venv._out)
+
+    t_step, t_kernel = [], []
+    for _ in range(n_steps):  # interleaved, so both see the same load
+        t0 = time.perf_counter()
+        venv.step(a)
+        t1 = time.perf_counter()
+        kernel()
+        t2 = time.perf_counter()
+        t_step.append(t1 - t0)
+        t_kernel.append(t2 - t1)
+    ts, tk = statistics.median(t_step), statistics.median(t_kernel)
+    print(f"profile, N={n_envs}, {threads} thread(s): step {ts * 1e3:.2f} ms, kernel alone {tk * 1e3:.2f} ms, "
+          f"the rest (Python) {(ts - tk) * 1e3:.3f} ms = {100 * (ts - tk) / ts:.1f} % of the step")
+    pr = cProfile.Profile()
+    pr.enable()
+    for _ in range(n_steps):
+        venv.step(a)
+    pr.disable()
+    pstats.Stats(pr).sort_stats("tottime").print_stats(8)
+
+
+def _child_compiled(tree: Path, task: str, action: str, n_envs: int, n_steps: int, repeats: int, threads: int) -> dict:
+    """:func:`bench_compiled` in a child process on ``tree``'s sources."""
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"))
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child", task, action, str(n_envs), str(n_steps),
+           str(repeats), str(threads)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    if out.returncode != 0:
+        raise SystemExit(f"child on {tree} failed: {(out.stderr or out.stdout).strip().splitlines()[-1:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def compiled_rows(args, threads: list[int]) -> list[dict]:
+    """The compiled env's rows: in this process, or (``--base``) medians over interleaved children."""
+    if not args.base:
+        rows = [bench_compiled(args.task, act, args.num_envs, args.steps, args.repeats, threads[-1])
+                for act in ("attitude", "rotor")]
+        rows += [bench_compiled(args.task, "attitude", args.num_envs, args.steps, args.repeats, t)
+                 for t in threads[:-1]]
+        return rows
+    trees = {"base": Path(args.base).resolve(), "this": Path(__file__).resolve().parents[1]}
+    cases = [(act, t) for t in threads for act in ("attitude", "rotor")]
+    rates: dict[tuple, list[dict]] = {}
+    for r in range(args.rounds):
+        for name, tree in (trees.items() if r % 2 == 0 else reversed(trees.items())):
+            for act, t in cases:
+                row = _child_compiled(tree, args.task, act, args.num_envs, args.steps, args.repeats, t)
+                rates.setdefault((name, act, t), []).append(row)
+        print(f"round {r + 1}/{args.rounds} done, load {os.getloadavg()}", flush=True)
+    rows = []
+    for (name, _act, _t), rs in rates.items():
+        row = dict(rs[0])
+        row["engine"] = f"{row['engine']} [{name}: {trees[name]}]"
+        for key in ("env_steps_per_s", "physics_steps_per_s"):
+            row[key] = statistics.median(x[key] for x in rs)
+        rows.append(row)
+    return rows
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        task, action, n, steps, repeats, threads = sys.argv[2:8]
+        print(json.dumps(bench_compiled(task, action, int(n), int(steps), int(repeats), int(threads))))
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--num-envs", type=int, default=1024)
     ap.add_argument("--steps", type=int, default=20, help="env steps per timed run (compiled)")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", default=None, help="comma-separated numba thread counts (default: 1 and all)")
+    ap.add_argument("--base", default=None, help="another checkout (e.g. /work/main) measured interleaved")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds with --base")
+    ap.add_argument("--profile", action="store_true", help="kernel against Python time of one step, cProfile")
     ap.add_argument("--sync-envs", type=int, default=64, help="N for SyncVectorEnv (it is slow)")
     ap.add_argument("--sync-steps", type=int, default=20)
+    ap.add_argument("--no-sync", action="store_true", help="leave out SyncVectorEnv")
     ap.add_argument("--task", default="hover", choices=["hover", "grab"])
     ap.add_argument("--rotorpy-python", default=None, help="a Python with rotorpy installed")
     ap.add_argument("--rotorpy-envs", type=int, default=1024)
     ap.add_argument("--rotorpy-steps", type=int, default=20)
     args = ap.parse_args()
-    print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
+    n_all = numba.config.NUMBA_NUM_THREADS
+    threads = sorted({1, n_all}) if args.threads is None else [int(t) for t in args.threads.split(",")]
+    print(f"numba threads: {threads}, cores: {os.cpu_count()}")
     print("load before:", os.getloadavg())
-    n_threads = numba.get_num_threads()
-    rows = [bench_compiled(args.task, act, args.num_envs, args.steps, args.repeats, n_threads)
-            for act in ("attitude", "rotor")]
-    if n_threads > 1:  # the prange's scaling
-        rows.append(bench_compiled(args.task, "attitude", args.num_envs, args.steps, args.repeats, 1))
-    rows.append(bench_sync(args.task, "attitude", args.sync_envs, args.sync_steps, args.repeats))
+    if args.profile:
+        for t in threads:
+            profile_step(args.task, args.num_envs, max(args.steps, 10), t)
+    rows = compiled_rows(args, threads)
+    if not args.no_sync:
+        rows.append(bench_sync(args.task, "attitude", args.sync_envs, args.sync_steps, args.repeats))
     if args.rotorpy_python:
         rows.append(bench_rotorpy(args.rotorpy_python, args.rotorpy_envs, args.rotorpy_steps, args.repeats,
-                                  numba.get_num_threads()))
+                                  threads[-1]))
     print("load after:", os.getloadavg())
     print("| engine | task | action | N | env-steps/s | physics steps/s |\n|---|---|---|---|---|---|")
     for r in rows:

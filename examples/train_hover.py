@@ -31,7 +31,8 @@ import time
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from aeromanip.envs import AeromanipEnv, AeromanipVectorEnv
 
@@ -82,8 +83,22 @@ class SB3VecEnv(VecEnv):
         return [self._seed + i for i in range(self.num_envs)]
 
 
+class WallClockLimit(BaseCallback):
+    """Stop training after ``seconds`` of wall time (the machine is shared: a fixed budget)."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__()
+        self.seconds = seconds
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        return time.perf_counter() - self.t0 < self.seconds
+
+
 def hover_error(policy, seed: int, control_rate: float) -> dict:
-    """RMS and max position error (m) over the hold, 5 s to the end, of one episode; tilt in deg."""
+    """RMS and max position error (m) over the hold, 5 s to the end, of one episode of the default
+    env (``simulation.box`` 100 m, so drifting away shows as error rather than an early end); tilt
+    in deg."""
     env = AeromanipEnv("hover", control_rate=control_rate)
     obs, _ = env.reset(seed=seed)
     errs, tilts, t, ret = [], [], 0.0, 0.0
@@ -104,26 +119,38 @@ def hover_error(policy, seed: int, control_rate: float) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=int, default=1_000_000)
-    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--timesteps", type=int, default=5_000_000, help="upper bound (see --max-minutes)")
+    ap.add_argument("--max-minutes", type=float, default=18.0, help="training wall-time budget")
+    ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--control-rate", type=float, default=50.0, help="Hz (50: 500 steps per 10 s episode)")
+    ap.add_argument("--box", type=float, default=2.0,
+                    help="m: simulation.box while training (|p| per axis; beyond it the episode ends)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--save", default=None, help="where to save the policy (zip)")
+    ap.add_argument("--save", default=None, help="where to save the policy (zip; VecNormalize's stats beside it)")
     args = ap.parse_args()
 
     venv = AeromanipVectorEnv(args.num_envs, "hover", control_rate=args.control_rate,
-                              autoreset_mode=AutoresetMode.SAME_STEP)
-    model = PPO("MlpPolicy", SB3VecEnv(venv, args.seed), n_steps=256, batch_size=4096, n_epochs=5, gamma=0.99,
-                gae_lambda=0.95, learning_rate=3e-4, ent_coef=0.0, clip_range=0.2,
-                policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0}, seed=args.seed, verbose=1)
+                              overrides=(f"simulation.box={args.box}",), autoreset_mode=AutoresetMode.SAME_STEP)
+    # observations span metres, radians and rad/s and returns are ~0.05-1 per step: normalise both
+    env = VecNormalize(SB3VecEnv(venv, args.seed), norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=10, gamma=0.99, gae_lambda=0.95,
+                learning_rate=3e-4, ent_coef=0.0, clip_range=0.2, max_grad_norm=0.5,
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": -0.5}, seed=args.seed, verbose=1)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps)
+    model.learn(total_timesteps=args.timesteps, callback=WallClockLimit(60.0 * args.max_minutes))
     wall = time.perf_counter() - t0
     if args.save:
         model.save(args.save)
-    learned = hover_error(lambda o: model.predict(o, deterministic=True)[0], 12345, args.control_rate)
+        env.save(args.save + ".vecnormalize.pkl")
+    env.training = False  # evaluation: frozen statistics
+
+    def learned_policy(o: np.ndarray) -> np.ndarray:
+        return model.predict(env.normalize_obs(o[None, :]), deterministic=True)[0][0]
+
+    learned = hover_error(learned_policy, 12345, args.control_rate)
     level = hover_error(lambda o: np.zeros(4, dtype=np.float32), 12345, args.control_rate)
-    print(json.dumps({"timesteps": args.timesteps, "num_envs": args.num_envs, "train_wall_s": round(wall, 1),
+    print(json.dumps({"timesteps": int(model.num_timesteps), "num_envs": args.num_envs,
+                      "train_wall_s": round(wall, 1), "env_steps_per_s": round(model.num_timesteps / wall),
                       "learned": learned, "zero_action": level}))
 
 

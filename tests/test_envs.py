@@ -70,8 +70,33 @@ def test_rotor_action_hover_thrusts_hold_the_vehicle():
         obs, r, *_ = env.step(a_hover)
     x = env.state
     assert abs(x[5]) < 0.02 and abs(x[2] - 0.25) < 0.01
-    # the effort term is 0 at the hover action, so the reward is 1 - |e| - tilt / 2
+    # the effort term is 0 at the hover action, so the reward is 1 - 0.5 |e| - 0.5 tilt
     assert 0.0 < r <= 1.0
+
+
+def _tilt(q):
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2))))
+
+
+def test_reward_is_its_formula_and_saturates():
+    """The reward is 1 - 0.5 min(e, 1) - 0.5 min(tilt, 0.5) - 0.05 u on the true state at the end
+    of the step (e against the reference there); full thrust (2 W, u = 1) climbs the vehicle more
+    than 1 m past the reference, where the position term saturates and the step still earns > 0."""
+    env = AeromanipEnv("hover")
+    env.reset(seed=0)
+    up = np.array([1.0, 0.0, 0.0, 0.0])
+    seen_saturated = False
+    for _ in range(150):  # 1.5 s
+        _, r, terminated, _, _ = env.step(up)
+        assert not terminated
+        x = env.state
+        ref = env._a["est"][kernels.E_REF : kernels.E_REF + 3]
+        e = float(np.linalg.norm(x[0:3] - ref))
+        expected = 1.0 - 0.5 * min(e, 1.0) - 0.5 * min(_tilt(x[6:10]), 0.5) - 0.05 * (1.0 / 4.0)
+        assert r == pytest.approx(expected, abs=1e-12)
+        assert r > 0.0
+        seen_saturated |= e > 1.0
+    assert seen_saturated
 
 
 def test_seeding_reproduces_and_differs():

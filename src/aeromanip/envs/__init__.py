@@ -39,11 +39,14 @@ adds ``ee - object`` (3, m, world, from the measured pose), ``grasped`` (0 or 1)
 ``t / duration``. ``p_ref, v_ref`` is the scenario's reference (the take-off ramp, then the hold).
 
 **Reward** per step, on the true state at the end of the step (``kernels.py`` constants):
-``1 - e - 0.5 tilt - 0.05 u``, with ``e`` the position error |p - p_ref| in m (hover) or the
-end-effector distance to the object in m (grab), ``tilt`` the tilt angle in rad, ``u`` the mean
-squared offset of the (clipped) action from the action that holds hover (0 for the attitude
-action; the allocation's hover thrusts for the rotor action); grab adds +10 once, at the step
-the gripper closes. The step that diverges gets -10 instead (and ends the episode).
+``1 - 0.5 min(e, 1 m) - 0.5 min(tilt, 0.5 rad) - 0.05 u``, with ``e`` the position error
+|p - p_ref| in m (hover) or the end-effector distance to the object in m (grab), ``tilt`` the tilt
+angle in rad, ``u`` the mean squared offset of the (clipped) action from the action that holds
+hover (0 for the attitude action; the allocation's hover thrusts for the rotor action; at most
+4); grab adds +10 once, at the step the gripper closes. The step that diverges gets -10 instead
+(and ends the episode). The penalties saturate, so a step that stays alive earns between 0.05
+and 1: ending an episode early never pays (with unbounded penalties an agent far from the
+reference earns more by crashing at once, one cause of the first PPO runs flying away).
 
 **Seeding.** ``reset(seed=s)`` seeds the env's ``np_random``; each reset draws the loop's noise
 seed from it (``integers(0, 2**31 - 1)``), which keys the loop's counter-based noise streams,

@@ -7,14 +7,18 @@ attitude loops (rotor-level action: the rotor thrust commands, ``EXT_POSITION | 
 the built-in arm law tracks the scenario's joint waypoints in both. One env step is::
 
     write the action into cst (q_d^o, f_tot) or work (f_cmd)
-    sense(k)                    events, built-in loops of step k (they see this action), y
+    events, built-in loops of step k (they see this action)     (stepping.sense less its y)
     advance(k, period)          record, RK4, wind, divergence ... up to k + period
     measure(k + period)         the observation: what the sensors give at the next instant
     reward on the true state
 
-so the step math is the compiled loop's own. :func:`env_step_batch` runs :func:`env_step` over
-the rows of stacked arrays with ``prange``: a row gives the same numbers alone or in a batch
-(the noise comes from counter-based streams keyed by each env's seed).
+so the step math is the compiled loop's own. ``stepping.sense`` also writes the measurement
+``y`` for a caller's controller; the env's agent reads the observation of the previous step
+instead, and no built-in loop reads ``y`` without measuring it first, so the env skips that
+draw (one of about seven sensor draws per 10-step period; the numbers are the same).
+:func:`env_step_batch` runs :func:`env_step` over the rows of stacked arrays with ``prange``: a
+row gives the same numbers alone or in a batch (the noise comes from counter-based streams keyed
+by each env's seed).
 
 Each env carries a small float vector ``est`` (the ``E_*`` slots below): its step counter, its
 fixed choices (task, action kind, period, the hover action) and scratch for the reference and
@@ -47,8 +51,10 @@ from aeromanip.sim.loop import (
     measure,
     record_command,
     start,
+    tick_controllers,
+    tick_events,
 )
-from aeromanip.sim.stepping import advance, sense
+from aeromanip.sim.stepping import advance
 
 TASK_HOVER = 0
 TASK_GRAB = 1
@@ -56,10 +62,14 @@ ACTION_ATTITUDE = 0  # [f_tot, roll, pitch, yaw] normalised to [-1, 1]
 ACTION_ROTOR = 1  # one normalised thrust per rotor in [-1, 1]
 
 # reward terms (documented in aeromanip.envs.__init__)
+# The penalties saturate so that a step that is alive always earns more than 0 (at least
+# 1 - 0.5 - 0.25 - 0.2 = 0.05): ending the episode early (CRASH) never pays, whatever the error.
 ALIVE = 1.0  # per step while the run is fine
-W_POS = 1.0  # per m of position error (hover) or end-effector distance (grab)
-W_TILT = 0.5  # per rad of tilt
-W_EFFORT = 0.05  # per unit of mean squared action offset from the hover action
+W_POS = 0.5  # per m of position error (hover) or end-effector distance (grab) ...
+E_SAT = 1.0  # m: ... up to this error
+W_TILT = 0.5  # per rad of tilt ...
+TILT_SAT = 0.5  # rad: ... up to this tilt (29 deg)
+W_EFFORT = 0.05  # per unit of mean squared action offset from the hover action (at most 4)
 GRASP_BONUS = 10.0  # once, at the step the gripper closes (grab)
 CRASH = -10.0  # the reward of the step that diverges (the state may be non-finite there)
 
@@ -193,7 +203,10 @@ def env_step(
     k = int(est[E_K])
     n_total = int(sv[SV_N_STEPS])
     ext = _apply_action(a, par, cst, work, est)
-    sense(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, ext)
+    # stepping.sense without its measurement y for a caller's controller (see the module docstring)
+    tick_events(k, x, par, mpar, cpar, cst, sv, metrics)
+    tick_controllers(k, x, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, int(par[P_N_ROT]),
+                     n_joints(par), ext)
     if ext & EXT_ATTITUDE:
         record_command(0.0, metrics, work, int(par[P_N_ROT]))  # the agent's command, unsaturated
     k_next = advance(plant, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work, kbuf,
@@ -217,7 +230,7 @@ def env_step(
         for i in range(3):
             e2 += (x[X_P + i] - ref[R_POSITION + i]) ** 2
     tilt = tilt_angle((x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]))
-    r = ALIVE - W_POS * math.sqrt(e2) - W_TILT * tilt - W_EFFORT * _effort(a, est)
+    r = ALIVE - W_POS * min(math.sqrt(e2), E_SAT) - W_TILT * min(tilt, TILT_SAT) - W_EFFORT * _effort(a, est)
     if metrics[M_GRASPED] != 0.0 and est[E_GRASPED] == 0.0:
         est[E_GRASPED] = 1.0
         r += GRASP_BONUS

@@ -83,6 +83,9 @@ class AeromanipVectorEnv(VectorEnv):
         self._out = np.zeros((n, K.N_OUT))
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._needs_reset = np.ones(n, dtype=bool)
+        self._active = np.zeros(n, dtype=bool)  # preallocated: the mask of envs the kernel steps
+        self._all = np.ones(n, dtype=bool)  # the infos' "_key" masks: every env has every key
+        self._all.flags.writeable = False
         self._begun = False
         self._renderer = None
 
@@ -123,10 +126,10 @@ class AeromanipVectorEnv(VectorEnv):
         done = np.flatnonzero(self._needs_reset)
         for i in done:
             self._reset_env(int(i), None)
-        active = ~self._needs_reset
+        np.logical_not(self._needs_reset, out=self._active)
         a = self._a
         K.env_step_batch(
-            self.setup.plant, A, active, a["x"], a["par"], a["mpar"], a["cpar"], a["cst"], a["sv"], a["ref_t"],
+            self.setup.plant, A, self._active, a["x"], a["par"], a["mpar"], a["cpar"], a["cst"], a["sv"], a["ref_t"],
             a["ref_wp"], a["arm_t"], a["arm_wp"], a["dist"], self._log, self._metrics, self._work, self._kbuf, a["est"],
             self._obs, self._out,
         )
@@ -148,7 +151,7 @@ class AeromanipVectorEnv(VectorEnv):
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     def _infos(self) -> dict[str, Any]:
-        ones = np.ones(self.num_envs, dtype=bool)
+        ones = self._all
         return {"time": self._a["est"][:, K.E_K] * self.setup.dt, "_time": ones,
                 "grasped": self._metrics[:, S.M_GRASPED] != 0.0, "_grasped": ones,
                 "status": self._metrics[:, S.M_STATUS].astype(np.int64), "_status": ones}
