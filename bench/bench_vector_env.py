@@ -185,6 +185,7 @@ def compiled_rows(args, threads: list[int]) -> list[dict]:
             for act, t in cases:
                 row = _child_compiled(tree, args.task, act, args.num_envs, args.steps, args.repeats, t)
                 rates.setdefault((name, act, t), []).append(row)
+                print(f"  {name} {act} {t} thread(s): {row['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
         print(f"round {r + 1}/{args.rounds} done, load {os.getloadavg()}", flush=True)
     rows = []
     for (name, _act, _t), rs in rates.items():

@@ -6,20 +6,27 @@ action (collective thrust and desired roll, pitch, yaw, tracked by the built-in 
 the arm holds its stowed pose) through the take-off ramp and the hold at (0, 0, 1) m.
 
 The compiled vector env steps all envs in one call; its ``SAME_STEP`` autoreset is what SB3
-expects, so the adapter below only reshapes the infos. At the end it evaluates the deterministic
-policy on a fresh seed and prints the hover error over the hold (5-10 s) next to the action that
-only holds the weight level (a = 0), as JSON on the last line.
+expects, so the adapter below only reshapes the infos (and adds SB3's ``episode`` entries, so
+``ep_rew_mean`` is logged). Training: observations and rewards normalised by ``VecNormalize``,
+``simulation.box`` = 2 m (``--box``: flying away ends the episode at once with the crash reward,
+which the env's saturating penalties make worse than any alive step), 256 envs at 50 Hz, PPO
+with 64-step rollouts, 4096-sample minibatches, 10 epochs, and a wall-clock budget
+(``--max-minutes``). At the end it evaluates the deterministic policy on a fresh seed in the
+default env (box 100 m) and prints the hover error over the hold (5-10 s) next to the action
+that only holds the weight level (a = 0), as JSON on the last line.
 
-    python examples/train_hover.py --timesteps 1000000 --num-envs 64
+    nice -n 15 python examples/train_hover.py --max-minutes 17
 
-Measured (2026-12-15, the shared 2-core machine at load 7-10, torch CPU 2.x, SB3 2.9.2, 64 envs at
-50 Hz): 1,000,000 timesteps took 1392 s of training wall time (600-800 env-steps/s including the
-PPO updates). **The policy did not learn to hover in that budget**: on a fresh seed the
-deterministic policy drifts away (RMS position error over 5-10 s 4.5 m, max 5.1 m, tilt under
-2 deg, return -906), worse than the zero action (which holds the weight level at the start
-height: 0.75 m below the hover point, return 218). Not yet tried: observation and reward
-normalisation (SB3's VecNormalize), a smaller ``simulation.box`` so that flying away terminates,
-more timesteps, tuned PPO settings.
+Measured (2026-12-18, the shared 2-core machine at load 8-12 from other jobs, ``nice -n 15``,
+torch 2.14.1 CPU, SB3 2.9.2): in 17 min of wall time (1022 s) PPO got only 86,528 timesteps
+(85 env-steps/s: at nice 15 on that load the process had about a tenth of a core). **It did not
+learn to hover in that budget**: on a fresh seed the deterministic policy drifts away (RMS
+position error over 5-10 s 3.60 m, max 6.19 m, tilt under 6 deg, return 270), worse than the
+zero action (which holds the weight level at the start height: 0.75 m below the hover point,
+RMS 0.750 m, return 359). The earlier run (2026-12-15, unbounded reward penalties, box 100 m, no
+normalisation, 64 envs) had 1 M timesteps in 1392 s and did not learn either (RMS 4.5 m). Not
+yet known: whether these settings learn with the CPU time to reach 1-5 M timesteps (this run had
+under 10 % of that); a run on an unloaded machine is the next step.
 """
 
 from __future__ import annotations
@@ -44,10 +51,13 @@ class SB3VecEnv(VecEnv):
         self.venv = venv
         self._seed = seed
         self._actions: np.ndarray | None = None
+        self._ret = np.zeros(venv.num_envs)  # the running episodes' returns and lengths
+        self._len = np.zeros(venv.num_envs, dtype=np.int64)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     def reset(self) -> np.ndarray:
         obs, _ = self.venv.reset(seed=self._seed)
+        self._ret[:], self._len[:] = 0.0, 0
         self._seed += self.num_envs  # the next reset() draws other episodes
         return obs
 
@@ -57,10 +67,14 @@ class SB3VecEnv(VecEnv):
     def step_wait(self):
         obs, rew, term, trunc, info = self.venv.step(self._actions)
         dones = term | trunc
+        self._ret += rew
+        self._len += 1
         infos: list[dict] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = info["final_obs"][i]
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+            infos[i]["episode"] = {"r": float(self._ret[i]), "l": int(self._len[i])}  # SB3's ep_rew_mean
+            self._ret[i], self._len[i] = 0.0, 0
         return obs, rew.astype(np.float32), dones, infos
 
     def close(self) -> None:
