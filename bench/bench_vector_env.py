@@ -4,7 +4,9 @@ Side by side on the same machine: the compiled vector env (one prange call per s
 ``--threads``, Gymnasium's ``SyncVectorEnv`` over the single env (a Python loop over envs; a
 smaller N, it is slow), and RotorPy's Gymnasium environment (``QuadrotorEnv``, torch-batched, one
 RK4 step per env step at its 100 Hz) when a Python with rotorpy is given (``--rotorpy-python``;
-rotorpy lives in its own venv so the project's stays lean). Each figure is the median of
+rotorpy lives in its own venv so the project's stays lean: ``python3 -m venv VENV &&
+VENV/bin/pip install 'rotorpy[batched]' stable-baselines3``; the batched env needs torch,
+torchdiffeq, roma and opt-einsum, its learning module imports stable-baselines3). Each figure is the median of
 ``--repeats`` timed runs after a warm-up; ``uptime``'s load is printed since the machine may be
 shared.
 
@@ -17,6 +19,14 @@ copies) and cProfile's top entries.
 
     PYTHONPATH=src python bench/bench_vector_env.py --num-envs 1024 --threads 1,2 --base /work/main \
         --rotorpy-python /work/venv-rotorpy/bin/python
+
+Where the time goes (``--profile``, 2026-12-18, load 7-10): the compiled kernel is 98-99 % of a
+step at N = 1024 (Python: the action check, autoreset bookkeeping, infos and copies, about 0.1-0.7
+ms of a 45-60 ms step). Inside the kernel an env step costs what the compiled loop's own
+``stepping.advance`` costs for its 10 physics steps (measured alone on one env: within noise of
+each other), so the vector env's speed is the physics core's (the plant, the attitude and arm
+laws, the sensor draws), times the threads, less about 10 % for N = 1024 envs' arrays (about
+30 kB each) not fitting in cache.
 """
 
 from __future__ import annotations
