@@ -6,20 +6,27 @@ action (collective thrust and desired roll, pitch, yaw, tracked by the built-in 
 the arm holds its stowed pose) through the take-off ramp and the hold at (0, 0, 1) m.
 
 The compiled vector env steps all envs in one call; its ``SAME_STEP`` autoreset is what SB3
-expects, so the adapter below only reshapes the infos. At the end it evaluates the deterministic
-policy on a fresh seed and prints the hover error over the hold (5-10 s) next to the action that
-only holds the weight level (a = 0), as JSON on the last line.
+expects, so the adapter below only reshapes the infos (and adds SB3's ``episode`` entries, so
+``ep_rew_mean`` is logged). Training: observations and rewards normalised by ``VecNormalize``,
+``simulation.box`` = 2 m (``--box``: flying away ends the episode at once with the crash reward,
+which the env's saturating penalties make worse than any alive step), 256 envs at 50 Hz, PPO
+with 64-step rollouts, 4096-sample minibatches, 10 epochs, and a wall-clock budget
+(``--max-minutes``). At the end it evaluates the deterministic policy on a fresh seed in the
+default env (box 100 m) and prints the hover error over the hold (5-10 s) next to the action
+that only holds the weight level (a = 0), as JSON on the last line.
 
-    python examples/train_hover.py --timesteps 1000000 --num-envs 64
+    nice -n 15 python examples/train_hover.py --max-minutes 17
 
-Measured (2026-12-15, the shared 2-core machine at load 7-10, torch CPU 2.x, SB3 2.9.2, 64 envs at
-50 Hz): 1,000,000 timesteps took 1392 s of training wall time (600-800 env-steps/s including the
-PPO updates). **The policy did not learn to hover in that budget**: on a fresh seed the
-deterministic policy drifts away (RMS position error over 5-10 s 4.5 m, max 5.1 m, tilt under
-2 deg, return -906), worse than the zero action (which holds the weight level at the start
-height: 0.75 m below the hover point, return 218). Not yet tried: observation and reward
-normalisation (SB3's VecNormalize), a smaller ``simulation.box`` so that flying away terminates,
-more timesteps, tuned PPO settings.
+Measured (2026-12-18, the shared 2-core machine at load 8-12 from other jobs, ``nice -n 15``,
+torch 2.14.1 CPU, SB3 2.9.2): in 17 min of wall time (1022 s) PPO got only 86,528 timesteps
+(85 env-steps/s: at nice 15 on that load the process had about a tenth of a core). **It did not
+learn to hover in that budget**: on a fresh seed the deterministic policy drifts away (RMS
+position error over 5-10 s 3.60 m, max 6.19 m, tilt under 6 deg, return 270), worse than the
+zero action (which holds the weight level at the start height: 0.75 m below the hover point,
+RMS 0.750 m, return 359). The earlier run (2026-12-15, unbounded reward penalties, box 100 m, no
+normalisation, 64 envs) had 1 M timesteps in 1392 s and did not learn either (RMS 4.5 m). Not
+yet known: whether these settings learn with the CPU time to reach 1-5 M timesteps (this run had
+under 10 % of that); a run on an unloaded machine is the next step.
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ import time
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from aeromanip.envs import AeromanipEnv, AeromanipVectorEnv
 
@@ -43,10 +51,13 @@ class SB3VecEnv(VecEnv):
         self.venv = venv
         self._seed = seed
         self._actions: np.ndarray | None = None
+        self._ret = np.zeros(venv.num_envs)  # the running episodes' returns and lengths
+        self._len = np.zeros(venv.num_envs, dtype=np.int64)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     def reset(self) -> np.ndarray:
         obs, _ = self.venv.reset(seed=self._seed)
+        self._ret[:], self._len[:] = 0.0, 0
         self._seed += self.num_envs  # the next reset() draws other episodes
         return obs
 
@@ -56,10 +67,14 @@ class SB3VecEnv(VecEnv):
     def step_wait(self):
         obs, rew, term, trunc, info = self.venv.step(self._actions)
         dones = term | trunc
+        self._ret += rew
+        self._len += 1
         infos: list[dict] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = info["final_obs"][i]
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+            infos[i]["episode"] = {"r": float(self._ret[i]), "l": int(self._len[i])}  # SB3's ep_rew_mean
+            self._ret[i], self._len[i] = 0.0, 0
         return obs, rew.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -82,8 +97,22 @@ class SB3VecEnv(VecEnv):
         return [self._seed + i for i in range(self.num_envs)]
 
 
+class WallClockLimit(BaseCallback):
+    """Stop training after ``seconds`` of wall time (the machine is shared: a fixed budget)."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__()
+        self.seconds = seconds
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        return time.perf_counter() - self.t0 < self.seconds
+
+
 def hover_error(policy, seed: int, control_rate: float) -> dict:
-    """RMS and max position error (m) over the hold, 5 s to the end, of one episode; tilt in deg."""
+    """RMS and max position error (m) over the hold, 5 s to the end, of one episode of the default
+    env (``simulation.box`` 100 m, so drifting away shows as error rather than an early end); tilt
+    in deg."""
     env = AeromanipEnv("hover", control_rate=control_rate)
     obs, _ = env.reset(seed=seed)
     errs, tilts, t, ret = [], [], 0.0, 0.0
@@ -104,26 +133,38 @@ def hover_error(policy, seed: int, control_rate: float) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=int, default=1_000_000)
-    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--timesteps", type=int, default=5_000_000, help="upper bound (see --max-minutes)")
+    ap.add_argument("--max-minutes", type=float, default=18.0, help="training wall-time budget")
+    ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--control-rate", type=float, default=50.0, help="Hz (50: 500 steps per 10 s episode)")
+    ap.add_argument("--box", type=float, default=2.0,
+                    help="m: simulation.box while training (|p| per axis; beyond it the episode ends)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--save", default=None, help="where to save the policy (zip)")
+    ap.add_argument("--save", default=None, help="where to save the policy (zip; VecNormalize's stats beside it)")
     args = ap.parse_args()
 
     venv = AeromanipVectorEnv(args.num_envs, "hover", control_rate=args.control_rate,
-                              autoreset_mode=AutoresetMode.SAME_STEP)
-    model = PPO("MlpPolicy", SB3VecEnv(venv, args.seed), n_steps=256, batch_size=4096, n_epochs=5, gamma=0.99,
-                gae_lambda=0.95, learning_rate=3e-4, ent_coef=0.0, clip_range=0.2,
-                policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0}, seed=args.seed, verbose=1)
+                              overrides=(f"simulation.box={args.box}",), autoreset_mode=AutoresetMode.SAME_STEP)
+    # observations span metres, radians and rad/s and returns are ~0.05-1 per step: normalise both
+    env = VecNormalize(SB3VecEnv(venv, args.seed), norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=10, gamma=0.99, gae_lambda=0.95,
+                learning_rate=3e-4, ent_coef=0.0, clip_range=0.2, max_grad_norm=0.5,
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": -0.5}, seed=args.seed, verbose=1)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps)
+    model.learn(total_timesteps=args.timesteps, callback=WallClockLimit(60.0 * args.max_minutes))
     wall = time.perf_counter() - t0
     if args.save:
         model.save(args.save)
-    learned = hover_error(lambda o: model.predict(o, deterministic=True)[0], 12345, args.control_rate)
+        env.save(args.save + ".vecnormalize.pkl")
+    env.training = False  # evaluation: frozen statistics
+
+    def learned_policy(o: np.ndarray) -> np.ndarray:
+        return model.predict(env.normalize_obs(o[None, :]), deterministic=True)[0][0]
+
+    learned = hover_error(learned_policy, 12345, args.control_rate)
     level = hover_error(lambda o: np.zeros(4, dtype=np.float32), 12345, args.control_rate)
-    print(json.dumps({"timesteps": args.timesteps, "num_envs": args.num_envs, "train_wall_s": round(wall, 1),
+    print(json.dumps({"timesteps": int(model.num_timesteps), "num_envs": args.num_envs,
+                      "train_wall_s": round(wall, 1), "env_steps_per_s": round(model.num_timesteps / wall),
                       "learned": learned, "zero_action": level}))
 
 
