@@ -27,7 +27,9 @@ command line prints and a library user sees only if they configure logging).
 import hashlib
 import logging
 import os
+import types
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numba
 from numba import njit
@@ -75,6 +77,43 @@ if numba.config.ENABLE_CUDASIM:
         return f
 
     kernel = block = entry = _plain
+
+
+F = TypeVar("F")
+
+# a module's globals -> a copy with every compiled function replaced by its plain version
+_PLAIN_GLOBALS: dict[int, dict[str, Any]] = {}
+_PLAIN: dict[Any, Any] = {}
+
+
+def python_of(f: F) -> F:
+    """``f``'s own Python code, run by the interpreter, with every compiled function it calls
+    (through its module's globals) also its Python code: calling it compiles nothing and loads
+    nothing from numba's cache. For the few calls the Python side makes per run (a plan's
+    inverse kinematics, the hover trim, mass properties): compiling those took about 8 s of a
+    cold run's CPU (issue 13), against microseconds to milliseconds interpreted. The same
+    operations in the same order on the same libm, so the same numbers (tests/test_coldstart.py
+    compares them bit for bit). A function that is not compiled (``NUMBA_DISABLE_JIT=1``) is
+    returned as it is."""
+    py = getattr(f, "py_func", None)
+    if py is None:
+        return f
+    done = _PLAIN.get(f)
+    if done is not None:
+        return done
+    g = py.__globals__
+    fill = id(g) not in _PLAIN_GLOBALS
+    shadow = _PLAIN_GLOBALS.setdefault(id(g), dict(g))
+    # the function holds the shadow itself, filled below: names resolve when it runs, so
+    # functions that call each other (or a module reached again) see the finished table
+    done = _PLAIN[f] = types.FunctionType(py.__code__, shadow, py.__name__, py.__defaults__, py.__closure__)
+    done.__kwdefaults__ = py.__kwdefaults__
+    done.__doc__, done.__qualname__, done.__module__ = py.__doc__, py.__qualname__, py.__module__
+    if fill:
+        for k, v in g.items():
+            if hasattr(v, "py_func"):
+                shadow[k] = python_of(v)
+    return done  # type: ignore[return-value]
 
 
 log = logging.getLogger("aeromanip.jit")

@@ -17,8 +17,14 @@ import math
 
 import numpy as np
 
+from aeromanip._jit import python_of
 from aeromanip.errors import ConfigError
 from aeromanip.model import chain as C
+
+# the compiled chain functions as plain Python: a plan calls them tens of times, where compiling
+# them cost about 4 s of a cold start (aeromanip._jit.python_of)
+_chain_fk = python_of(C.chain_fk)
+_chain_ee_jacobian = python_of(C.chain_ee_jacobian)
 
 TOL = 1e-13  # m, converged end-effector error
 MAX_ITER = 500
@@ -28,13 +34,13 @@ PLANE_TOL = 1e-3  # m, how far off a planar arm's plane a target may be
 def tip_position(chain: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """End effector in body axes relative to O_h (m) at joint angles ``theta`` (rad)."""
     kin = np.zeros(C.KIN_SIZE)
-    C.chain_fk(chain, np.ascontiguousarray(theta, dtype=float), 0.0, kin)
+    _chain_fk(chain, np.ascontiguousarray(theta, dtype=float), 0.0, kin)
     return kin[C.K_PEE : C.K_PEE + 3].copy()
 
 
 def _fk_and_jacobian(chain: np.ndarray, theta: np.ndarray, kin: np.ndarray, jac: np.ndarray):
-    C.chain_fk(chain, theta, 0.0, kin)
-    C.chain_ee_jacobian(kin, jac)
+    _chain_fk(chain, theta, 0.0, kin)
+    _chain_ee_jacobian(kin, jac)
     n = theta.size
     return kin[C.K_PEE : C.K_PEE + 3].copy(), jac[: 3 * n].reshape(3, n).copy()
 
@@ -48,7 +54,7 @@ def _planar_check(chain: np.ndarray, target: np.ndarray, what: str) -> None:
     """For an arm whose joint axes are all parallel: refuse a target off its plane or reach."""
     n = int(chain[C.C_N])
     kin = np.zeros(C.KIN_SIZE)
-    C.chain_fk(chain, np.zeros(n), 0.0, kin)
+    _chain_fk(chain, np.zeros(n), 0.0, kin)
     views = C.kin_views(kin)
     axes = views["a"]
     if not np.allclose(np.abs(axes @ axes[0]), 1.0, atol=1e-12, rtol=0.0):

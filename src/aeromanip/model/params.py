@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aeromanip._jit import python_of
 from aeromanip.config.schema import Config
 from aeromanip.model import layout as L
 from aeromanip.model.chain import CHAIN_SIZE, chain_fk, chain_gravity_torque, kin_size, pack_chain
@@ -79,7 +80,7 @@ def chain_of(par: np.ndarray) -> np.ndarray:
 
 def n_joints_of(par: np.ndarray) -> int:
     """The arm's joint count stored in ``par``."""
-    return int(L.n_joints(par))
+    return int(python_of(L.n_joints)(par))
 
 
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -128,14 +129,15 @@ def hover_trim(x: np.ndarray, par: np.ndarray) -> np.ndarray:
     n = int(par[L.P_N_ROT])
     nj = n_joints_of(par)
     kin = np.zeros(kin_size(nj) + 1)
-    chain_fk(chain_of(par), x[L.X_TH : L.X_TH + nj].copy(), float(par[L.P_M_LOAD]), kin)
+    # once per run: the compiled functions' own code interpreted, not compiled (aeromanip._jit.python_of)
+    python_of(chain_fk)(chain_of(par), x[L.X_TH : L.X_TH + nj].copy(), float(par[L.P_M_LOAD]), kin)
     g = par[L.P_G]
-    R = np.array(rotmat(x[L.X_Q : L.X_Q + 4]))
-    tau_arm = np.array(chain_gravity_torque(kin, tuple(R.T @ np.array([0.0, 0.0, -g]))))
+    R = np.array(python_of(rotmat)(x[L.X_Q : L.X_Q + 4]))
+    tau_arm = np.array(python_of(chain_gravity_torque)(kin, tuple(R.T @ np.array([0.0, 0.0, -g]))))
     m_tot = par[L.P_M_HEXA] + arm_mass_of(par)
     wrench = np.array([0.0, 0.0, m_tot * g, -tau_arm[0], -tau_arm[1], -tau_arm[2]])
     f = np.zeros(n)
-    allocate(wrench, par, f, np.zeros(2 * n))
+    python_of(allocate)(wrench, par, f, np.zeros(2 * n))
     return f
 
 
@@ -143,4 +145,4 @@ def arm_mass_of(par: np.ndarray) -> float:
     """Links plus the carried load, kg (the compiled ``paper_plant.arm_mass``)."""
     from aeromanip.model.paper_plant import arm_mass
 
-    return float(arm_mass(par))
+    return float(python_of(arm_mass)(par))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aeromanip._jit import python_of
 from aeromanip.config.schema import Config
 from aeromanip.model import chain as C
 from aeromanip.vehicle import allocation as alloc
@@ -71,13 +72,14 @@ def mass_properties(cfg: Config, theta: np.ndarray, load_attached: bool | None =
     m_load = cfg.load.mass if attached and v.arm is not None else 0.0
     chain = C.pack_chain(v.arm)
     kin = np.zeros(C.KIN_SIZE)
-    C.chain_fk(chain, th, m_load, kin)
+    # once per call: the compiled functions' own code interpreted, not compiled (aeromanip._jit.python_of)
+    python_of(C.chain_fk)(chain, th, m_load, kin)
     g = cfg.environment.gravity
-    m_arm = C.chain_mass(kin)
+    m_arm = python_of(C.chain_mass)(kin)
     m_tot = v.body_mass + m_arm
-    zeta = np.array(C.chain_com(kin)) if m_arm > 0 else np.zeros(3)
-    J_tot = np.array(v.body_inertia, dtype=float) + np.array(C.chain_inertia(kin))
-    tau_arm = np.array(C.chain_gravity_torque(kin, (0.0, 0.0, -g)))  # level hover: g_body = R^T (-g e3)
+    zeta = np.array(python_of(C.chain_com)(kin)) if m_arm > 0 else np.zeros(3)
+    J_tot = np.array(v.body_inertia, dtype=float) + np.array(python_of(C.chain_inertia)(kin))
+    tau_arm = np.array(python_of(C.chain_gravity_torque)(kin, (0.0, 0.0, -g)))  # level hover: g_body = R^T (-g e3)
     B = alloc.allocation_of(v.rotors)
     lo, hi = cfg.rotors.thrust_min, cfg.rotors.thrust_max
     w = np.concatenate([[0.0, 0.0, m_tot * g], -tau_arm])

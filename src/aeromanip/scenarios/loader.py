@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip._jit import python_of
 from aeromanip.config.loader import ConfigError, build, check_run_length, merge, read_toml
 from aeromanip.config.schema import Config
 from aeromanip.control.references import position_reference
@@ -235,9 +236,9 @@ def holding_torque(cfg: Config, theta: np.ndarray, m_load: float) -> np.ndarray:
     chain = pack_chain(arm)
     n = len(cfg.initial.theta_deg)
     kin = np.zeros(C.KIN_SIZE)
-    C.chain_fk(chain, np.ascontiguousarray(theta, dtype=float), float(m_load), kin)
+    python_of(C.chain_fk)(chain, np.ascontiguousarray(theta, dtype=float), float(m_load), kin)
     b = np.zeros(max(n, 1))
-    C.chain_bias(kin, np.zeros(max(n, 1)), (0.0, 0.0, -cfg.environment.gravity), np.zeros(6 * max(n, 1)), b)
+    python_of(C.chain_bias)(kin, np.zeros(max(n, 1)), (0.0, 0.0, -cfg.environment.gravity), np.zeros(6 * max(n, 1)), b)
     return b[:n]
 
 
@@ -271,7 +272,7 @@ def _check_holding_torque(cfg: Config, arm_wp: list, theta_reach: np.ndarray | N
 
 def _reference_at(t: float, ref_t: np.ndarray, ref_wp: np.ndarray) -> np.ndarray:
     ref = np.zeros(10)
-    position_reference(t, ref_t, ref_wp, ref)
+    python_of(position_reference)(t, ref_t, ref_wp, ref)  # a few calls a plan: not worth a compile
     return ref
 
 
