@@ -147,8 +147,14 @@ class Layout:
         return slice(o, o + self.width(name, **sizes))
 
     def slices(self, **sizes: int) -> dict[str, builtins.slice]:
-        """Every field's slice, in order."""
-        return {f.name: self.slice(f.name, **sizes) for f in self.fields}
+        """Every field's slice, in order (one pass: each offset is the widths before it summed)."""
+        out: dict[str, builtins.slice] = {}
+        o = 0
+        for f in self.fields:
+            w = self.width(f.name, **sizes)
+            out[f.name] = slice(o, o + w)
+            o += w
+        return out
 
     def fixed_size(self) -> int:
         """Length of the leading run of fixed-width fields."""

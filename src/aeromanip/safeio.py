@@ -132,9 +132,37 @@ def _check_depth(doc: Any, where: str, error: type[AeromanipError]) -> None:
         raise error(f"{where}: nests lists or tables more than {MAX_NESTING} levels deep")
 
 
+_PARSED: dict[str, dict[str, Any]] = {}
+_PARSED_MAX = 64
+
+
+def copy_document(v: Any) -> Any:
+    """A copy of a parsed TOML or JSON document: its tables and arrays new, its scalars shared
+    (immutable), about ten times faster than ``copy.deepcopy`` on such a tree."""
+    if isinstance(v, dict):
+        return {k: copy_document(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [copy_document(x) for x in v]
+    return v
+
+
 def parse_toml(text: str, where: str, error: type[AeromanipError] = ConfigError) -> dict[str, Any]:
     """A TOML document; a syntax error, a number Python refuses (an integer of 5,000 digits) or
-    nesting beyond :data:`MAX_NESTING` is a one-line ``error`` starting with ``where``."""
+    nesting beyond :data:`MAX_NESTING` is a one-line ``error`` starting with ``where``.
+
+    A text parsed before is not parsed again (each run reads the same packaged files): the
+    caller gets its own copy of the document."""
+    done = _PARSED.get(text)
+    if done is not None:
+        return copy_document(done)
+    doc = _parse_toml(text, where, error)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.clear()
+    _PARSED[text] = copy_document(doc)
+    return doc
+
+
+def _parse_toml(text: str, where: str, error: type[AeromanipError]) -> dict[str, Any]:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -63,7 +63,7 @@ def _fail(path: str, value: Any, reason: str) -> typing.NoReturn:
 def default_document() -> dict[str, Any]:
     """The packaged ``paper.toml`` as a plain dict."""
     text = resources.files("aeromanip.data").joinpath("paper.toml").read_text(encoding="utf-8")
-    return tomllib.loads(text)
+    return parse_toml(text, "packaged paper.toml")
 
 
 def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
@@ -423,10 +423,42 @@ def _validate_rates(cfg: Config) -> None:
 # ---------------------------------------------------------------- entry points
 
 
+_CONFIGS: dict[Any, Config] = {}
+_CONFIGS_MAX = 64
+
+
+def _frozen(v: Any) -> Any:
+    """A hashable image of a document (tables as sorted items, arrays as tuples, types kept:
+    1 and 1.0 and True are different keys, as they are different inputs)."""
+    if isinstance(v, Mapping):
+        return ("{", tuple(sorted((k, _frozen(x)) for k, x in v.items())))
+    if isinstance(v, list | tuple):
+        return ("[", tuple(_frozen(x) for x in v))
+    return (type(v).__name__, v)
+
+
 def config_from_document(doc: Mapping[str, Any]) -> Config:
-    """Validate a complete document (all required keys present) into a resolved Config."""
+    """Validate a complete document (all required keys present) into a resolved Config.
+
+    The same document gives the same Config (frozen): kept, so a run that resolves the same
+    vehicle again (each ``run_scenario``) skips building and checking it. Not for a URDF arm
+    (its file is read, and a relative path resolved, at each build)."""
+    arm = doc.get("arm")
+    key = None
+    if not (isinstance(arm, Mapping) and arm.get("urdf")):
+        try:
+            key = _frozen(doc)
+            hash(key)
+        except TypeError:
+            key = None
+        if key is not None and key in _CONFIGS:
+            return _CONFIGS[key]
     cfg = resolve_defaults(build(Config, doc))
     validate_physics(cfg)
+    if key is not None:
+        if len(_CONFIGS) >= _CONFIGS_MAX:
+            _CONFIGS.clear()
+        _CONFIGS[key] = cfg
     return cfg
 
 

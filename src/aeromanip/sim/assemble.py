@@ -15,7 +15,7 @@ vehicle file, ``--config``, the scenario's ``config`` overrides, then ``--set``.
 from __future__ import annotations
 
 from collections.abc import Callable, MutableMapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -86,12 +86,22 @@ class RunInputs:
                 "ref_t": p.ref_t, "ref_wp": p.ref_wp, "arm_t": p.arm_t, "arm_wp": p.arm_wp, "dist": s.dist}
 
 
-def _cached(memo: MutableMapping[Any, Any] | None, key: tuple, make: Callable[[], Any]) -> Any:
-    if memo is None:
-        return make()
+def _cached(memo: MutableMapping[Any, Any], key: tuple, make: Callable[[], Any]) -> Any:
     if key not in memo:
         memo[key] = make()
     return memo[key]
+
+
+# Without a caller's memo, the parts built from frozen inputs (configs, scenarios) are kept for
+# the process, so a second run of the same scenario and vehicle (another seed, another law) does
+# not plan and build them again (the warm ``run_scenario``, issue 13); the run gets copies.
+_PROCESS_MEMO: dict[Any, Any] = {}
+_PROCESS_MEMO_MAX = 256
+
+
+def _copy_plan(pl: Plan) -> Plan:
+    return replace(pl, **{f.name: getattr(pl, f.name).copy() for f in fields(pl)
+                          if isinstance(getattr(pl, f.name), np.ndarray)})
 
 
 def assemble_run(
@@ -117,6 +127,12 @@ def assemble_run(
     the scenario (an object out of reach)."""
     ccfg = plant_cfg if controller_cfg is None else controller_cfg
     belief = world if belief is None else belief
+    own = memo is not None
+    if not own:
+        if len(_PROCESS_MEMO) >= _PROCESS_MEMO_MAX:
+            _PROCESS_MEMO.clear()
+        memo = _PROCESS_MEMO
+    assert memo is not None
     par = _cached(memo, ("par", plant_cfg), lambda: build_params(plant_cfg))
     mpar = par if ccfg is plant_cfg else _cached(memo, ("par", ccfg), lambda: build_params(ccfg))
     pl = _cached(memo, ("plan", belief, ccfg), lambda: plan(belief, ccfg))
@@ -138,5 +154,9 @@ def assemble_run(
         ),
     ).copy()
     sv[S.SV_SEED] = plant_cfg.simulation.seed if seed is None else seed
+    if not own:  # the process's memo keeps the originals: this run's arrays are its own
+        mpar = par.copy() if mpar is par else mpar.copy()
+        par = mpar if ccfg is plant_cfg else par.copy()
+        pl, cpar, x0 = _copy_plan(pl), cpar.copy(), x0.copy()
     setup = ClosedLoop(plant_cfg, par, mpar, cpar, make_controller_state(), x0, np.zeros(N_DIST))
     return RunInputs(setup, sv, pl)

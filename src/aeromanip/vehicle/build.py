@@ -240,9 +240,32 @@ def rotor_specs(cfg: Config) -> tuple[RotorSpec, ...]:
 # ---------------------------------------------------------------- the vehicle
 
 
+_SPECS: dict[tuple[Config, str, str], VehicleSpec] = {}
+_SPECS_MAX = 64
+
+
 def vehicle_spec(cfg: Config, name: str = "vehicle", description: str = "") -> VehicleSpec:
     """The vehicle of a validated configuration. Whatever a URDF fixes to its root link is
-    lumped into the body (mass, and inertia about O_h by the parallel-axis theorem)."""
+    lumped into the body (mass, and inertia about O_h by the parallel-axis theorem).
+
+    Kept per configuration (both are frozen): one run asks for it about eight times (plan,
+    parameters, gains), 0.3 ms each. A URDF arm is read again each time (its file may change)."""
+    if arm_kind(cfg.arm) == "urdf":
+        return _vehicle_spec(cfg, name, description)
+    key = (cfg, name, description)
+    try:
+        return _SPECS[key]
+    except KeyError:
+        pass
+    except TypeError:  # an unhashable field (a list where a tuple belongs): no cache
+        return _vehicle_spec(cfg, name, description)
+    if len(_SPECS) >= _SPECS_MAX:
+        _SPECS.clear()
+    spec = _SPECS[key] = _vehicle_spec(cfg, name, description)
+    return spec
+
+
+def _vehicle_spec(cfg: Config, name: str, description: str) -> VehicleSpec:
     arm = resolve_arm(cfg.arm)
     cfg = dataclasses.replace(cfg, arm=arm)
     mass = cfg.body.mass
