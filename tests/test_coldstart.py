@@ -173,3 +173,98 @@ def test_cli_says_it_compiles_on_a_cold_cache_only(tmp_path) -> None:
     second = subprocess.run([*cmd, "--out", str(tmp_path / "b")], env=env, capture_output=True, text=True)
     assert second.returncode == 0, second.stderr
     assert NOTICE not in second.stderr
+
+
+# ---- the Python side's few calls run interpreted (aeromanip._jit.python_of) ----
+
+
+def _globals_reached(fn, seen=None):
+    """Every plain function reachable from ``fn`` through the globals its code names."""
+    seen = {} if seen is None else seen
+    if id(fn) in seen:
+        return seen
+    seen[id(fn)] = fn
+    for name in fn.__code__.co_names:
+        v = fn.__globals__.get(name)
+        if callable(v) and hasattr(v, "__code__"):
+            _globals_reached(v, seen)
+    return seen
+
+
+def test_python_of_reaches_no_compiled_function() -> None:
+    """The interpreted chain code calls only interpreted code: every global it names (helpers of
+    helpers, across modules) is a plain function, never a numba dispatcher that would compile."""
+    from aeromanip.model import chain as C
+
+    if not hasattr(C.chain_fk, "py_func"):
+        pytest.skip("NUMBA_DISABLE_JIT: nothing is compiled")
+    for f in (C.chain_fk, C.chain_bias, C.chain_ee_jacobian):
+        reached = _globals_reached(_jit.python_of(f))
+        assert len(reached) > 3  # it does reach the helpers (_fk_link, vec3, ...)
+        for fn in reached.values():
+            for name in fn.__code__.co_names:
+                assert not hasattr(fn.__globals__.get(name), "py_func"), f"{fn.__qualname__} -> {name}"
+    assert _jit.python_of(C.chain_fk) is _jit.python_of(C.chain_fk)  # built once
+    plain = lambda x: x  # noqa: E731
+    assert _jit.python_of(plain) is plain
+
+
+@pytest.mark.parametrize("vehicle", [None, "octo-6dof"])
+def test_python_of_gives_the_compiled_numbers_bit_for_bit(vehicle: str | None) -> None:
+    """The chain's forward kinematics, Jacobian and bias terms and the bounded allocation,
+    interpreted and compiled, at random poses of the paper arm and of a 6-joint URDF arm: the
+    same numbers to the last bit (the plan and the hover trim use them)."""
+    from aeromanip.model import chain as C
+    from aeromanip.model.params import build_params
+    from aeromanip.model.rotors import allocate
+    from aeromanip.vehicle.build import vehicle_spec
+
+    _, cfg = resolve("hover", vehicle=vehicle)
+    chain = C.pack_chain(vehicle_spec(cfg).arm)
+    par = build_params(cfg)
+    n = int(chain[C.C_N])
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        th, thd = rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+        g = tuple(rng.normal(size=3) * 9.8)
+        outs = []
+        for fk, jac, bias in (
+            (C.chain_fk, C.chain_ee_jacobian, C.chain_bias),
+            (_jit.python_of(C.chain_fk), _jit.python_of(C.chain_ee_jacobian), _jit.python_of(C.chain_bias)),
+        ):
+            kin, J, b = np.zeros(C.KIN_SIZE), np.zeros(3 * C.MAX_JOINTS), np.zeros(max(n, 1))
+            fk(chain, th, 0.3, kin)
+            jac(kin, J)
+            bias(kin, thd, g, np.zeros(6 * max(n, 1)), b)
+            outs.append((kin, J, b))
+        for a, c in zip(*outs, strict=True):
+            np.testing.assert_array_equal(a, c)
+        n_rot = int(par[P_N_ROT])
+        w = np.concatenate([[0.0, 0.0, rng.uniform(5, 60)], rng.normal(size=3)])
+        f_a, f_b = np.zeros(n_rot), np.zeros(n_rot)
+        flags = (allocate(w, par, f_a, np.zeros(2 * n_rot)), _jit.python_of(allocate)(w, par, f_b, np.zeros(2 * n_rot)))
+        assert flags[0] == flags[1]
+        np.testing.assert_array_equal(f_a, f_b)
+
+
+def test_a_plan_compiles_nothing(tmp_path) -> None:
+    """In a fresh process and an empty cache, configuring and planning a grab (inverse
+    kinematics, holding torques, hover trim, gains) compiles no function and loads none."""
+    code = (
+        "from numba.core import event as ev\n"
+        "seen = []\n"
+        "class L(ev.Listener):\n"
+        "    def on_start(self, e): seen.append(e.data['dispatcher'].py_func.__qualname__)\n"
+        "    def on_end(self, e): pass\n"
+        "ev.register('numba:compile', L())\n"
+        "from aeromanip.sim.assemble import assemble_run, resolve_run\n"
+        "for v in (None, 'octo-6dof'):\n"
+        "    sc, cfg, _ = resolve_run('grab', v)\n"
+        "    assemble_run(cfg, sc, 'backstepping')\n"
+        "print(seen)\n"
+    )
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    env["PYTHONPATH"] = str(Path(_jit.__file__).resolve().parents[1])
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
