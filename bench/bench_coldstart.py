@@ -8,6 +8,13 @@ wall) and, where ``perf`` can count them, the median user-space instructions (in
 load), plus the 1-minute load average at start and end.
 
     python bench/bench_coldstart.py [--rounds 3] [--cmd "run grab"] [--src A/src --src B/src]
+    python bench/bench_coldstart.py --breakdown [--top 25] [--src A/src]
+
+``--breakdown``: one cold run per tree instead, printing where its compile time goes, per
+compiled function (numba's ``numba:compile`` events): CPU seconds of its own ("self": type
+inference, lowering, and LLVM's optimisation and code generation of its module, which holds
+the callees it links in again) and with its callees compiled during it ("incl"), and whether
+the first compile of it was asked from Python (a top-level compile, "top").
 
 ``--src`` defaults to this checkout's ``src``; give a second one (e.g. an exported copy of
 main's sources) for a before/after comparison. The run's metrics.json of every tree and round
@@ -30,6 +37,46 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+
+BREAKDOWN = r"""
+import json, sys, tempfile, time
+from numba.core import event as ev
+stack, rows = [], {}
+class L(ev.Listener):
+    def on_start(self, e):
+        f = e.data["dispatcher"].py_func
+        stack.append([f"{f.__module__}.{f.__qualname__}", time.process_time(), 0.0, not stack])
+    def on_end(self, e):
+        name, t0, child, top = stack.pop()
+        d = time.process_time() - t0
+        r = rows.setdefault(name, [0.0, 0.0, 0, top])
+        r[0] += d - child
+        r[1] += d
+        r[2] += 1
+        if stack:
+            stack[-1][2] += d
+ev.register("numba:compile", L())
+from aeromanip.cli.main import main
+t = time.process_time()
+main([*sys.argv[2:], "--out", sys.argv[1]])
+print(json.dumps({"cpu": time.process_time() - t, "rows": rows}))
+"""
+
+
+def breakdown(src: str, cmd: list[str], top: int) -> None:
+    """One cold run of ``aeromanip cmd`` with the compile events recorded; prints the table."""
+    import json
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "cache"), PYTHONPATH=src, MPLBACKEND="Agg")
+        r = subprocess.run([sys.executable, "-c", BREAKDOWN, os.path.join(tmp, "out"), *cmd], env=env, check=True,
+                           capture_output=True, text=True)
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    rows = sorted(res["rows"].items(), key=lambda kv: -kv[1][0])
+    print(f"{src}: {res['cpu']:.1f} s CPU in the command (imports excluded), "
+          f"{sum(v[0] for v in res['rows'].values()):.1f} s of it compiling; load {os.getloadavg()[0]:.2f}")
+    for name, (self_s, incl, n, is_top) in rows[:top]:
+        print(f"  {self_s:6.2f} self {incl:6.2f} incl  x{n}{'  top' if is_top else ''}  {name}")
 
 
 def _perf_available() -> bool:
@@ -66,9 +113,15 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cmd", default="run grab", help="aeromanip command and arguments (without --out)")
     ap.add_argument("--src", action="append", help="a source tree (PYTHONPATH) to time; repeatable")
+    ap.add_argument("--breakdown", action="store_true", help="where the compile time goes, per function")
+    ap.add_argument("--top", type=int, default=25, help="rows of --breakdown")
     args = ap.parse_args()
     srcs = args.src or [str(ROOT / "src")]
     cmd = shlex.split(args.cmd)
+    if args.breakdown:
+        for src in srcs:
+            breakdown(src, cmd, args.top)
+        return
     perf = _perf_available()
     print(f"load at start: {os.getloadavg()[0]:.2f}; command: aeromanip {args.cmd}; perf counting: {perf}")
     results: dict[str, list[tuple[float, float, float | None]]] = {s: [] for s in srcs}
