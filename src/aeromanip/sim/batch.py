@@ -163,10 +163,63 @@ def stack(rows: Sequence[dict[str, np.ndarray]]) -> BatchInputs:
     return BatchInputs(**out)
 
 
-def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, parallel: bool = True):
+ENGINES = ("auto", "scalar", "lanes")
+
+
+def uses_lanes(inputs: BatchInputs, plant: str = "paper", engine: str = "auto") -> bool:
+    """Whether :func:`run_inputs` steps these runs on the lane engine (sim/lanes.py): ``engine``
+    "auto" where the lane engine holds them (:func:`aeromanip.sim.lanes.supports`: the paper plant
+    with a 2-joint planar arm in the common scope), "lanes" to insist (an error otherwise),
+    "scalar" never. Both engines give the same numbers bit for bit (tests/test_sim_lanes.py)."""
+    if engine not in ENGINES:
+        raise ValueError(f"batch: engine '{engine}' is not one of {', '.join(ENGINES)}")
+    if engine == "scalar" or inputs.n_runs == 0:
+        return False
+    from aeromanip.sim import lanes  # compiled only when used
+
+    scope = S.scope_for(inputs.CPAR[:, C_KIND], inputs.PAR, inputs.MPAR)
+    ok = lanes.supports(PLANTS[plant], scope, inputs.PAR)
+    if engine == "lanes" and not ok:
+        raise ValueError(
+            "batch: engine 'lanes' holds only the paper plant with a 2-joint arm planar about x in the "
+            "common controller scope; use engine 'auto' or 'scalar' for these runs"
+        )
+    return ok
+
+
+def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
+    """:func:`run_inputs` on the lane engine: the batch padded to whole groups with copies of its
+    last run (their results dropped)."""
+    from aeromanip.sim import lanes
+
+    n_runs = inputs.n_runs
+    n_pad = -n_runs % lanes.LANES
+    take = np.r_[np.arange(n_runs), np.full(n_pad, n_runs - 1)]
+    a = {name: np.ascontiguousarray(getattr(inputs, name)[take]) for name in BatchInputs.__dataclass_fields__}
+    n_all = n_runs + n_pad
+    nx = inputs.X.shape[1]
+    n = int(inputs.PAR[0, P_N_ROT])
+    metrics = METRICS.zeros(n_all)
+    log = np.full((n_all, log_rows, S.log_width(nx, n)), np.nan)
+    work = np.zeros((n_all, S.work_size(n, nx)))
+    n_groups = n_all // lanes.LANES
+    ws = np.zeros((n_groups, lanes.WS_LANES))
+    act = np.zeros((n_groups, lanes.LANES), dtype=np.int64)
+    driver = lanes.lanes_batch if parallel else lanes.lanes_batch_serial
+    announce_compile(driver)
+    driver(a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
+           a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
+    return metrics[:n_runs], log[:n_runs]
+
+
+def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, parallel: bool = True,
+               engine: str = "auto"):
     """Run a batch; returns ``(metrics, log)``: metrics (n_runs, N_METRICS) and the log
     (n_runs, log_rows, log_width), NaN after a divergence (``log_rows=0``: metrics only; the log
-    then has shape (n_runs, 0, width)). Each run logs every ``SV_LOG_EVERY`` steps."""
+    then has shape (n_runs, 0, width)). Each run logs every ``SV_LOG_EVERY`` steps. ``engine``:
+    :func:`uses_lanes` (the same numbers on either engine)."""
+    if uses_lanes(inputs, plant, engine):
+        return _run_lanes(inputs, log_rows, parallel)
     n_runs = inputs.n_runs
     nx = inputs.X.shape[1]
     n = int(inputs.PAR[0, P_N_ROT])
@@ -194,12 +247,14 @@ def run_batch(
     plant: str = "paper",
     parallel: bool = True,
     vehicle: str | None = None,
+    engine: str = "auto",
 ) -> np.ndarray:
     """The loop metrics (``loop.M_*`` columns) of one run per seed, shape (len(seeds), N_METRICS):
     the scenario as ``aeromanip run`` runs it on ``vehicle``, only the seed differs (each run is
-    built by :func:`aeromanip.sim.assemble.assemble_run`, sharing one memo)."""
+    built by :func:`aeromanip.sim.assemble.assemble_run`, sharing one memo); ``engine``: as
+    :func:`run_inputs`."""
     sc, cfg, _ = resolve_run(scenario, vehicle, config, overrides)
     memo: dict = {}
     rows = [assemble_run(cfg, sc, controller, seed=seed, memo=memo).batch_row() for seed in seeds]
-    metrics, _ = run_inputs(stack(rows), plant, parallel=parallel)
+    metrics, _ = run_inputs(stack(rows), plant, parallel=parallel, engine=engine)
     return metrics

@@ -1,0 +1,480 @@
+"""The lockstep lane engine: groups of ``LANES`` runs stepped together, the plant vectorised across them.
+
+The batch engine (sim/batch.py) runs each run's whole loop alone: scalar code, no packed
+instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
+
+* the **plant's RK4 step** (Eq. 5-6 of the paper plant, the hot part: 52-57 % of a step) runs
+  on a structure-of-arrays state in one flat workspace per group, the lane index innermost
+  (entry ``v`` of lane ``l`` at ``v * LANES + l``), every offset a compile-time constant, so the
+  compiler emits packed (ymm) instructions across the lanes. The sines and cosines of the arm's
+  cumulative angles are libm calls: they run in a scalar loop of their own before the packed one;
+* the **controllers, events, metrics, log and divergence check** stay per lane and scalar: the
+  very blocks the scalar loop calls (``loop.tick_control_common``, ``loop.tick_after``,
+  ``loop.finish``), on each run's own rows;
+* lanes stay in step by masks, not branches: a lane whose run diverged, was refused or has run
+  its ``n_steps`` is inactive (its controllers, record and checks are skipped, its metrics
+  frozen) while the plant still steps all lanes; per-lane choices inside the plant (rotor lag or
+  none, the load on the tip link) are selects.
+
+The arithmetic of :func:`lanes_rk4` is the scalar path's (integrator._rk4_step over
+paper_plant._paper_derivative's planar branch and chain._planar_plant_terms), operation for
+operation, with no FMA contraction and no fast-math, so a run gives the same numbers bit for
+bit as in the scalar engine (tests/test_sim_lanes.py). It holds the paper plant with a 2-joint arm
+planar about ``e_x`` in the common controller scope (:func:`supports`); other runs take the
+scalar engine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from aeromanip._jit import block, kernel
+from aeromanip.model.chain import (
+    C_N,
+    C_PIVOT,
+    C_TIP,
+    C_TIP_OFFSET,
+    CHAIN_HEAD,
+    CHAIN_SIZE,
+    CHAIN_STRIDE,
+    CJ_AXIS_SIGN,
+    CJ_COM,
+    CJ_INERTIA,
+    CJ_MASS,
+    CJ_TAU,
+    CJ_XYZ,
+    _sym_add,
+    chain_planar_axis,
+)
+from aeromanip.model.layout import (
+    D_FORCE,
+    D_TORQUE,
+    D_WIND,
+    MAX_ROTORS,
+    N_DIST,
+    N_PAR,
+    N_RIGID,
+    P_ALLOC,
+    P_CHAIN,
+    P_DRAG_LIN,
+    P_DRAG_ROT,
+    P_F_MAX,
+    P_F_MIN,
+    P_G,
+    P_J_HEXA,
+    P_M_HEXA,
+    P_M_LOAD,
+    P_N_ROT,
+    P_T_ROT,
+    X_P,
+    X_Q,
+    X_TH,
+    X_V,
+    X_W,
+)
+from aeromanip.model.linalg import add, cross, dot, mat_add, matvec, point_inertia, scale, solve2, solve3
+from aeromanip.quat import quat_derivative, rotmat
+from aeromanip.sim import loop as S
+
+LANES = 8  # runs per group: two 4-wide ymm vectors per operation on AVX2 (more independent work per cycle)
+NJ = 2  # joints of the arm the lane plant holds (the paper's)
+NX_MAX = N_RIGID + 2 * NJ + MAX_ROTORS  # room of one state in the workspace
+X_THD = X_TH + NJ
+X_ROT = X_TH + 2 * NJ
+
+# the group's flat workspace: regions of (entries x LANES), lane index innermost
+OX = 0  # the state
+OXT = OX + NX_MAX * LANES  # the RK4 trial state
+OK1 = OXT + NX_MAX * LANES  # the four stages
+OK2 = OK1 + NX_MAX * LANES
+OK3 = OK2 + NX_MAX * LANES
+OK4 = OK3 + NX_MAX * LANES
+OFC = OK4 + NX_MAX * LANES  # rotor commands held over the step, N
+OTJ = OFC + MAX_ROTORS * LANES  # joint torque commands, N m
+ODIST = OTJ + NJ * LANES  # disturbance (force, torque, wind)
+ODT = ODIST + N_DIST * LANES  # the step, s
+OTRIG = ODT + LANES  # cos, sin of the two cumulative joint angles of the stage
+OWR = OTRIG + 4 * LANES  # the rotors' body wrench of the stage (F, tau)
+OP = OWR + 6 * LANES  # the plant's parameter vectors
+WS_LANES = OP + N_PAR * LANES
+
+_PC = OP + P_CHAIN * LANES  # the packed chain within the parameters
+
+
+def supports(plant: int, scope: int, par: np.ndarray) -> bool:
+    """Whether the lane engine holds runs of plant ``plant`` (sim/plants.py) in the controller
+    scope ``scope`` with parameter rows ``par`` (one per run): the paper plant, the common scope
+    (which also means planar arms about e_x for plant and controller), 2 joints, one rotor count."""
+    from aeromanip.control.controller import SCOPE_COMMON
+    from aeromanip.sim.plants import PLANT_PAPER
+
+    par = np.atleast_2d(par)
+    if plant != PLANT_PAPER or scope != SCOPE_COMMON or par.shape[0] == 0:
+        return False
+    planar_axis = getattr(chain_planar_axis, "py_func", chain_planar_axis)
+    return bool(
+        np.all(par[:, P_CHAIN + C_N] == NJ)
+        and np.all(par[:, P_N_ROT] == par[0, P_N_ROT])
+        and all(planar_axis(row[P_CHAIN : P_CHAIN + CHAIN_SIZE]) == 0 for row in par)
+    )
+
+
+@kernel
+def _lane_trig(ws: np.ndarray, xo: int) -> None:
+    """cos, sin of the cumulative joint angles ``phi_k = sum_{j<=k} sign_j theta_j`` of the state at
+    ``xo`` (chain._planar_link's, in its order): libm calls, kept out of the packed loop."""
+    for lane in range(LANES):
+        phi = 0.0
+        for k in range(NJ):
+            phi += ws[_PC + (CHAIN_HEAD + k * CHAIN_STRIDE + CJ_AXIS_SIGN) * LANES + lane] * ws[
+                xo + (X_TH + k) * LANES + lane]
+            ws[OTRIG + (2 * k) * LANES + lane] = math.cos(phi)
+            ws[OTRIG + (2 * k + 1) * LANES + lane] = math.sin(phi)
+
+
+@kernel
+def _lane_rotors(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
+    """rotors.acting_wrench per lane: the acting thrust (lag state, or the saturated command without
+    lag, chosen per lane) summed into ``B f`` in rotor order, and the lag rates into ``do``."""
+    for r in range(6):
+        for lane in range(LANES):
+            ws[OWR + r * LANES + lane] = 0.0
+    for i in range(nr):
+        for lane in range(LANES):
+            t_rot = ws[OP + P_T_ROT * LANES + lane]
+            fc = ws[OFC + i * LANES + lane]
+            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], fc))
+            xf = ws[xo + (X_ROT + i) * LANES + lane]
+            lag = t_rot > 0.0
+            fi = xf if lag else clipped
+            ws[do + (X_ROT + i) * LANES + lane] = (clipped - xf) / t_rot if lag else 0.0
+            for r in range(6):
+                ws[OWR + r * LANES + lane] += ws[OP + (P_ALLOC + r * MAX_ROTORS + i) * LANES + lane] * fi
+
+
+@kernel
+def _lane_link(ws: np.ndarray, k: int, lane: int, o, cp: float, sp: float):
+    """chain._planar_link for link ``k`` of lane ``lane``, its cos, sin from :func:`_lane_trig`:
+    ``(sign, o_k, c, s, m_k, h_k, J_k)``."""
+    bk = _PC + (CHAIN_HEAD + k * CHAIN_STRIDE) * LANES + lane
+    sg = ws[bk + CJ_AXIS_SIGN * LANES]
+    xyz = (ws[bk + CJ_XYZ * LANES], ws[bk + (CJ_XYZ + 1) * LANES], ws[bk + (CJ_XYZ + 2) * LANES])
+    o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
+    c = ws[OTRIG + (2 * k) * LANES + lane]
+    s = ws[OTRIG + (2 * k + 1) * LANES + lane]
+    cl = (ws[bk + CJ_COM * LANES], ws[bk + (CJ_COM + 1) * LANES], ws[bk + (CJ_COM + 2) * LANES])
+    m = ws[bk + CJ_MASS * LANES]
+    p = (o[0] + cl[0], o[1] + c * cl[1] - s * cl[2], o[2] + s * cl[1] + c * cl[2])
+    ib = bk + CJ_INERTIA * LANES
+    ixy = ws[ib + 1 * LANES]
+    ixz = ws[ib + 2 * LANES]
+    iyy = ws[ib + 4 * LANES]
+    iyz = ws[ib + 5 * LANES]
+    izz = ws[ib + 8 * LANES]
+    cc = c * c
+    ss = s * s
+    cs = c * s
+    rxy = c * ixy - s * ixz
+    rxz = s * ixy + c * ixz
+    ryz = cs * (iyy - izz) + (cc - ss) * iyz
+    Jc = ((ws[ib], rxy, rxz), (rxy, cc * iyy - 2.0 * cs * iyz + ss * izz, ryz),
+          (rxz, ryz, ss * iyy + 2.0 * cs * iyz + cc * izz))
+    return sg, o, c, s, m, scale(p, m), _sym_add(Jc, point_inertia(m, p))
+
+
+@kernel
+def _lane_with_load(ws: np.ndarray, k: int, lane: int, o, c: float, s: float, m: float, h, J):
+    """The load as a point mass at the end effector of the tip link (chain._planar_plant_terms),
+    selected per lane: the link's ``(m, h, J)`` unchanged unless ``k`` is the tip and a load is carried."""
+    m_load = ws[OP + P_M_LOAD * LANES + lane]
+    tip = ws[_PC + C_TIP * LANES + lane]
+    tl = (ws[_PC + C_TIP_OFFSET * LANES + lane], ws[_PC + (C_TIP_OFFSET + 1) * LANES + lane],
+          ws[_PC + (C_TIP_OFFSET + 2) * LANES + lane])
+    pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+    m2 = m + m_load
+    h2 = add(h, scale(pee, m_load))
+    J2 = _sym_add(J, point_inertia(m_load, pee))
+    on = int(tip) == k and m_load != 0.0
+    if on:
+        return m2, h2, J2
+    return m, h, J
+
+
+@kernel
+def _lane_derivative(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
+    """paper_plant._paper_derivative (planar branch, 2 joints) for every lane: ``dx`` of the state
+    at ``xo`` into ``do``, with the inputs and parameters of the workspace."""
+    _lane_trig(ws, xo)
+    _lane_rotors(ws, xo, do, nr)
+    for lane in range(LANES):
+        q = (ws[xo + X_Q * LANES + lane], ws[xo + (X_Q + 1) * LANES + lane], ws[xo + (X_Q + 2) * LANES + lane],
+             ws[xo + (X_Q + 3) * LANES + lane])
+        w = (ws[xo + X_W * LANES + lane], ws[xo + (X_W + 1) * LANES + lane], ws[xo + (X_W + 2) * LANES + lane])
+        g = ws[OP + P_G * LANES + lane]
+        R = rotmat(q)
+        gb = (-g * R[2][0], -g * R[2][1], -g * R[2][2])  # paper_plant.gravity_in_body
+        # chain._planar_plant_terms, n = 2, the records held in registers
+        o = (ws[_PC + C_PIVOT * LANES + lane], ws[_PC + (C_PIVOT + 1) * LANES + lane],
+             ws[_PC + (C_PIVOT + 2) * LANES + lane])
+        om = 0.0
+        vy = 0.0
+        vz = 0.0
+        avy = -gb[1]
+        avz = -gb[2]
+        jx = 0.0
+        jy = 0.0
+        jz = 0.0
+        # link 0
+        sg0, o, c, s, m0, h0v, J0 = _lane_link(ws, 0, lane, o, 1.0, 0.0)
+        m0, h0v, J0 = _lane_with_load(ws, 0, lane, o, c, s, m0, h0v, J0)
+        ty0 = sg0 * o[2]
+        tz0 = -sg0 * o[1]
+        cp = c
+        sp = s
+        qd = ws[xo + X_THD * LANES + lane]
+        om += sg0 * qd
+        vy += ty0 * qd
+        vz += tz0 * qd
+        avy += (sg0 * vz - om * tz0) * qd
+        avz += (om * ty0 - sg0 * vy) * qd
+        f1 = m0 * vy - om * h0v[2]
+        f2 = m0 * vz + om * h0v[1]
+        Fn0 = h0v[1] * avz - h0v[2] * avy + vy * f2 - vz * f1
+        Fy0 = m0 * avy - om * f2
+        Fz0 = m0 * avz + om * f1
+        Jw = matvec(J0, w)
+        hv = 2.0 * (h0v[1] * vy + h0v[2] * vz)
+        vw = vy * w[1] + vz * w[2]
+        hw = dot(h0v, w)
+        jx += -om * (J0[0][2] * w[1] - J0[0][1] * w[2]) + hv * w[0] - h0v[0] * vw
+        jy += -om * Jw[2] - om * (J0[1][2] * w[1] - J0[1][1] * w[2]) + hv * w[1] - h0v[1] * vw - vy * hw
+        jz += om * Jw[1] - om * (J0[2][2] * w[1] - J0[2][1] * w[2]) + hv * w[2] - h0v[2] * vw - vz * hw
+        # link 1
+        sg1, o, c, s, m1, h1v, J1 = _lane_link(ws, 1, lane, o, cp, sp)
+        m1, h1v, J1 = _lane_with_load(ws, 1, lane, o, c, s, m1, h1v, J1)
+        ty1 = sg1 * o[2]
+        tz1 = -sg1 * o[1]
+        qd = ws[xo + (X_THD + 1) * LANES + lane]
+        om += sg1 * qd
+        vy += ty1 * qd
+        vz += tz1 * qd
+        avy += (sg1 * vz - om * tz1) * qd
+        avz += (om * ty1 - sg1 * vy) * qd
+        f1 = m1 * vy - om * h1v[2]
+        f2 = m1 * vz + om * h1v[1]
+        Fn1 = h1v[1] * avz - h1v[2] * avy + vy * f2 - vz * f1
+        Fy1 = m1 * avy - om * f2
+        Fz1 = m1 * avz + om * f1
+        Jw = matvec(J1, w)
+        hv = 2.0 * (h1v[1] * vy + h1v[2] * vz)
+        vw = vy * w[1] + vz * w[2]
+        hw = dot(h1v, w)
+        jx += -om * (J1[0][2] * w[1] - J1[0][1] * w[2]) + hv * w[0] - h1v[0] * vw
+        jy += -om * Jw[2] - om * (J1[1][2] * w[1] - J1[1][1] * w[2]) + hv * w[1] - h1v[1] * vw - vy * hw
+        jz += om * Jw[1] - om * (J1[2][2] * w[1] - J1[2][1] * w[2]) + hv * w[2] - h1v[2] * vw - vz * hw
+        # backward pass, tip to root: subtree composites, b_j = s_j . F_j, CRBA column j
+        mS = 0.0 + m1
+        a0 = 0.0 + h1v[0]
+        a1 = 0.0 + h1v[1]
+        a2 = 0.0 + h1v[2]
+        s00 = 0.0 + J1[0][0]
+        s01 = 0.0 + J1[0][1]
+        s02 = 0.0 + J1[0][2]
+        s11 = 0.0 + J1[1][1]
+        s12 = 0.0 + J1[1][2]
+        s22 = 0.0 + J1[2][2]
+        Fn = 0.0 + Fn1
+        Fy = 0.0 + Fy1
+        Fz = 0.0 + Fz1
+        b1 = sg1 * Fn + (ty1 * Fy + tz1 * Fz)
+        cn0 = sg1 * s00 + a1 * tz1 - a2 * ty1
+        cf1 = mS * ty1 - sg1 * a2
+        cf2 = mS * tz1 + sg1 * a1
+        M11 = sg1 * cn0 + ty1 * cf1 + tz1 * cf2
+        M01 = sg0 * cn0 + ty0 * cf1 + tz0 * cf2
+        mS += m0
+        a0 += h0v[0]
+        a1 += h0v[1]
+        a2 += h0v[2]
+        s00 += J0[0][0]
+        s01 += J0[0][1]
+        s02 += J0[0][2]
+        s11 += J0[1][1]
+        s12 += J0[1][2]
+        s22 += J0[2][2]
+        Fn += Fn0
+        Fy += Fy0
+        Fz += Fz0
+        b0 = sg0 * Fn + (ty0 * Fy + tz0 * Fz)
+        cn0 = sg0 * s00 + a1 * tz0 - a2 * ty0
+        cf1 = mS * ty0 - sg0 * a2
+        cf2 = mS * tz0 + sg0 * a1
+        M00 = sg0 * cn0 + ty0 * cf1 + tz0 * cf2
+        J_arm = ((s00, s01, s02), (s01, s11, s12), (s02, s12, s22))
+        h_arm = (a0, a1, a2)
+        jdw = (jx, jy, jz)
+        # paper_plant.arm_mass: links, then the load
+        m_arm = 0.0
+        for k in range(NJ):
+            m_arm += ws[_PC + (CHAIN_HEAD + k * CHAIN_STRIDE + CJ_MASS) * LANES + lane]
+        m_tot = ws[OP + P_M_HEXA * LANES + lane] + (m_arm + ws[OP + P_M_LOAD * LANES + lane])
+        F = (ws[OWR + lane], ws[OWR + LANES + lane], ws[OWR + 2 * LANES + lane])
+        tau = (ws[OWR + 3 * LANES + lane], ws[OWR + 4 * LANES + lane], ws[OWR + 5 * LANES + lane])
+        # Eq. 5
+        RF = matvec(R, F)
+        cv = ws[OP + P_DRAG_LIN * LANES + lane]
+        for k in range(3):
+            ws[do + (X_P + k) * LANES + lane] = ws[xo + (X_V + k) * LANES + lane]
+            ws[do + (X_V + k) * LANES + lane] = (
+                RF[k] - cv * (ws[xo + (X_V + k) * LANES + lane] - ws[ODIST + (D_WIND + k) * LANES + lane])
+                + ws[ODIST + (D_FORCE + k) * LANES + lane]
+            ) / m_tot
+        ws[do + (X_V + 2) * LANES + lane] -= g
+        # Eq. 6
+        qdot = quat_derivative(q, w)
+        for k in range(4):
+            ws[do + (X_Q + k) * LANES + lane] = qdot[k]
+        pj = OP + P_J_HEXA * LANES + lane
+        Jh = ((ws[pj], ws[pj + LANES], ws[pj + 2 * LANES]), (ws[pj + 3 * LANES], ws[pj + 4 * LANES], ws[pj + 5 * LANES]),
+              (ws[pj + 6 * LANES], ws[pj + 7 * LANES], ws[pj + 8 * LANES]))
+        J = mat_add(Jh, J_arm)
+        tau_arm = cross(h_arm, gb)
+        gyro = cross(w, matvec(J, w))
+        cw = ws[OP + P_DRAG_ROT * LANES + lane]
+        rhs = (
+            tau[0] + tau_arm[0] - cw * w[0] + ws[ODIST + D_TORQUE * LANES + lane] - gyro[0] - jdw[0],
+            tau[1] + tau_arm[1] - cw * w[1] + ws[ODIST + (D_TORQUE + 1) * LANES + lane] - gyro[1] - jdw[1],
+            tau[2] + tau_arm[2] - cw * w[2] + ws[ODIST + (D_TORQUE + 2) * LANES + lane] - gyro[2] - jdw[2],
+        )
+        wdot = solve3(J, rhs)
+        for k in range(3):
+            ws[do + (X_W + k) * LANES + lane] = wdot[k]
+        # the arm: M theta_dd = sat(tau) - (C thd + G), 2 x 2
+        lim0 = ws[_PC + (CHAIN_HEAD + CJ_TAU) * LANES + lane]
+        lim1 = ws[_PC + (CHAIN_HEAD + CHAIN_STRIDE + CJ_TAU) * LANES + lane]
+        r0 = min(lim0, max(-lim0, ws[OTJ + lane])) - b0
+        r1 = min(lim1, max(-lim1, ws[OTJ + LANES + lane])) - b1
+        d0, d1 = solve2(M00, M01, M01, M11, r0, r1)
+        ws[do + X_TH * LANES + lane] = ws[xo + X_THD * LANES + lane]
+        ws[do + (X_TH + 1) * LANES + lane] = ws[xo + (X_THD + 1) * LANES + lane]
+        ws[do + X_THD * LANES + lane] = d0
+        ws[do + (X_THD + 1) * LANES + lane] = d1
+
+
+@kernel
+def lanes_rk4(ws: np.ndarray, nx: int, nr: int) -> None:
+    """integrator._rk4_step of the paper plant for every lane of the workspace ``ws``: the state at
+    ``OX`` advanced by one step of each lane's ``dt`` (inputs held), the quaternion renormalised and,
+    for lanes without rotor lag, the thrust state set to the saturated command."""
+    _lane_derivative(ws, OX, OK1, nr)
+    for i in range(nx):
+        for lane in range(LANES):
+            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + 0.5 * ws[ODT + lane] * ws[OK1 + i * LANES + lane]
+    _lane_derivative(ws, OXT, OK2, nr)
+    for i in range(nx):
+        for lane in range(LANES):
+            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + 0.5 * ws[ODT + lane] * ws[OK2 + i * LANES + lane]
+    _lane_derivative(ws, OXT, OK3, nr)
+    for i in range(nx):
+        for lane in range(LANES):
+            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + ws[ODT + lane] * ws[OK3 + i * LANES + lane]
+    _lane_derivative(ws, OXT, OK4, nr)
+    for i in range(nx):
+        for lane in range(LANES):
+            h6 = ws[ODT + lane] / 6.0
+            j = i * LANES + lane
+            ws[OX + j] += h6 * (ws[OK1 + j] + 2.0 * (ws[OK2 + j] + ws[OK3 + j]) + ws[OK4 + j])
+    for lane in range(LANES):
+        q0 = OX + X_Q * LANES + lane
+        n = math.sqrt(ws[q0] ** 2 + ws[q0 + LANES] ** 2 + ws[q0 + 2 * LANES] ** 2 + ws[q0 + 3 * LANES] ** 2)
+        for k in range(4):
+            ws[q0 + k * LANES] /= n
+    for i in range(nr):
+        for lane in range(LANES):
+            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], ws[OFC + i * LANES + lane]))
+            j = OX + (X_ROT + i) * LANES + lane
+            ws[j] = clipped if ws[OP + P_T_ROT * LANES + lane] <= 0.0 else ws[j]
+
+
+@block
+def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK,
+                 ws, active) -> None:
+    """Runs ``g * LANES .. g * LANES + LANES - 1`` (rows of the batch arrays, as sim/batch.py's
+    drivers take them; the row count a multiple of ``LANES``) in lockstep: loop._simulate's steps
+    per lane, the plant's RK4 across the lanes in ``ws``; ``active``: a lane's mask (scratch)."""
+    r0 = g * LANES
+    nx = X.shape[1]
+    nr = int(PAR[r0, P_N_ROT])
+    k_end = 0
+    for lane in range(LANES):
+        r = r0 + lane
+        S.start(X[r], SV[r], DIST[r], METRICS[r], WORK[r])
+        active[lane] = 1
+        if not S.in_common_scope(CPAR[r], PAR[r], MPAR[r]):
+            METRICS[r, S.M_STATUS] = S.STATUS_SCOPE
+            METRICS[r, S.M_STATUS_STEP] = 0
+            active[lane] = 0
+        k_end = max(k_end, int(SV[r, S.SV_N_STEPS]))
+        for i in range(N_PAR):
+            ws[OP + i * LANES + lane] = PAR[r, i]
+        for i in range(nx):
+            ws[OX + i * LANES + lane] = X[r, i]
+        ws[ODT + lane] = SV[r, S.SV_DT]
+    for k in range(k_end + 1):
+        n_active = 0
+        for lane in range(LANES):
+            if active[lane] == 0:
+                continue
+            r = r0 + lane
+            S.tick_control_common(k, X[r], PAR[r], MPAR[r], CPAR[r], CST[r], SV[r], REF_T[r], REF_WP[r], ARM_T[r],
+                                  ARM_WP[r], DIST[r], LOG[r], METRICS[r], WORK[r])
+            n_steps = int(SV[r, S.SV_N_STEPS])
+            if k == n_steps:
+                S.finish(METRICS[r], n_steps)
+                active[lane] = 0
+                continue
+            n_active += 1
+            # the inputs held over this step (the grasp and release change the carried load)
+            ws[OP + P_M_LOAD * LANES + lane] = PAR[r, P_M_LOAD]
+            for i in range(nr):
+                ws[OFC + i * LANES + lane] = WORK[r, S.W_F_CMD + i]
+            for i in range(NJ):
+                ws[OTJ + i * LANES + lane] = WORK[r, S.W_TAU_J + i]
+            for i in range(N_DIST):
+                ws[ODIST + i * LANES + lane] = DIST[r, i]
+        if n_active == 0:
+            break
+        lanes_rk4(ws, nx, nr)
+        for lane in range(LANES):
+            if active[lane] == 0:
+                continue
+            r = r0 + lane
+            for i in range(nx):
+                X[r, i] = ws[OX + i * LANES + lane]
+            if S.tick_after(k, X[r], SV[r], DIST[r], METRICS[r]) != S.STATUS_OK:
+                S.finish(METRICS[r], int(SV[r, S.SV_N_STEPS]))
+                active[lane] = 0
+
+
+@njit(parallel=True, cache=True)
+def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS, ACT):
+    """The lane engine over a batch (arrays as batch.simulate_batch takes them, the run count a
+    multiple of ``LANES``; ``WS`` (groups, WS_LANES) and ``ACT`` (groups, LANES) scratch), the
+    groups spread over the cores with ``prange``."""
+    for g in prange(X.shape[0] // LANES):
+        # the prange index is unsigned: as int64, the serial driver's compiled group is reused
+        lanes_group(np.int64(g), X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS[g],
+                    ACT[g])
+
+
+# the same body as lanes_batch on purpose (a function compiled twice with different options
+# would share one numba cache entry)
+@njit(nogil=True, cache=True)
+def lanes_batch_serial(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS, ACT):
+    """:func:`lanes_batch` on the calling thread, without the GIL."""
+    for g in range(X.shape[0] // LANES):
+        lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS[g],
+                    ACT[g])

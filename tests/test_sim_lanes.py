@@ -1,0 +1,110 @@
+"""The lane engine (sim/lanes.py): groups of runs in lockstep, the plant vectorised across them,
+give the scalar batch engine's metrics and logs bit for bit, and the packed loop does vectorise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aeromanip.sim import lanes
+from aeromanip.sim import loop as S
+from aeromanip.sim.assemble import assemble_run, resolve_run
+from aeromanip.sim.batch import run_inputs, stack, uses_lanes
+
+N_RUNS = 11  # not a multiple of LANES: the last group is padded
+
+
+def _inputs(scenario: str, controller: str, n_runs: int = N_RUNS, overrides=(), vehicle=None):
+    sc, cfg, _ = resolve_run(scenario, vehicle, None, overrides)
+    memo: dict = {}
+    return stack([assemble_run(cfg, sc, controller, seed=s, memo=memo).batch_row() for s in range(n_runs)])
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> None:
+    """Bit for bit, NaN where NaN (and the sign of every zero)."""
+    assert a.shape == b.shape
+    assert np.array_equal(a.view(np.int64), b.view(np.int64)), np.argwhere(a.view(np.int64) != b.view(np.int64))[:5]
+
+
+@pytest.mark.parametrize("scenario", ["grab", "hover"])
+@pytest.mark.parametrize("controller", ["pd", "backstepping"])
+def test_lanes_equal_scalar_bit_for_bit(scenario, controller):
+    """Whole runs with sensor noise and wind: the metrics of every run equal the scalar engine's
+    bit for bit (the same operations in the same order, no FMA, no fast-math)."""
+    inp = _inputs(scenario, controller)
+    assert uses_lanes(inp)
+    scalar, _ = run_inputs(inp, engine="scalar")
+    lane, _ = run_inputs(inp, engine="lanes")
+    _same(scalar, lane)
+    assert np.all(scalar[:, S.M_STATUS] == S.STATUS_OK)
+    assert len({tuple(r) for r in np.nan_to_num(scalar)}) == N_RUNS  # the seeds do differ
+    if scenario == "grab" and controller == "backstepping":
+        assert np.all(scalar[:, S.M_GRASPED] == 1.0)  # the load joined the lane plant mid-run
+
+
+def test_lanes_mixed_lengths_events_and_divergence_with_log():
+    """One group holds runs of different lengths, a forced early grasp, a tilt stop and a
+    non-finite divergence, without and with rotor lag; metrics and the logged rows equal the
+    scalar engine's bit for bit, and each lane stopped where its run did."""
+    inp = _inputs("grab", "backstepping")
+    dt = inp.SV[0, S.SV_DT]
+    n = 1500
+    inp.SV[:, S.SV_N_STEPS] = n
+    inp.SV[:, S.SV_LOG_EVERY] = 50
+    inp.SV[3, S.SV_N_STEPS] = 700  # shorter runs end first, the others go on
+    inp.SV[9, S.SV_N_STEPS] = 1
+    inp.SV[1, S.SV_REACH_STEP] = 400  # grasp window from 0.4 s, any distance: grasps at step 400
+    inp.SV[1, S.SV_GRASP_LAST_STEP] = n
+    inp.SV[1, S.SV_GRASP_TOL] = 10.0
+    inp.SV[2, S.SV_TILT_LIMIT] = 1e-4  # stops on its tilt limit
+    inp.SV[2, S.SV_COS_TILT_LIMIT] = np.cos(1e-4)
+    inp.X[5, S.X_W] = np.inf  # diverges at once: non-finite state after the first step
+    from aeromanip.model.layout import P_T_ROT
+
+    inp.PAR[6, P_T_ROT] = 0.0  # no rotor lag in this lane: the thrust state is the saturated command
+    rows = n // 50 + 1
+    scalar, log_s = run_inputs(inp, log_rows=rows, engine="scalar")
+    lane, log_l = run_inputs(inp, log_rows=rows, engine="lanes")
+    _same(scalar, lane)
+    _same(log_s, log_l)
+    st = scalar[:, S.M_STATUS]
+    assert st[2] == S.STATUS_TILT and st[5] == S.STATUS_NONFINITE
+    assert scalar[5, S.M_STATUS_STEP] == 1
+    assert scalar[1, S.M_GRASPED] == 1.0 and scalar[1, S.M_GRASP_TIME] == pytest.approx(400 * dt)
+    assert scalar[3, S.M_STATUS_STEP] == 700 and scalar[9, S.M_STATUS_STEP] == 1
+    assert np.all(st[[0, 1, 3, 4, 6, 7, 8, 9, 10]] == S.STATUS_OK)
+
+
+def test_lanes_chunking_does_not_matter():
+    """A run's metrics do not depend on the lanes beside it: 11 runs together equal the runs
+    one by one (each padded to a group of copies of itself)."""
+    inp = _inputs("hover", "backstepping")
+    whole, _ = run_inputs(inp, engine="lanes")
+    for i in (0, 7, 10):
+        one = stack([{f.lower(): getattr(inp, f)[i] for f in inp.__dataclass_fields__}])
+        single, _ = run_inputs(one, engine="lanes")
+        _same(whole[i : i + 1], single)
+
+
+def test_dispatch_falls_back_and_refuses_in_one_line():
+    """'auto' takes the lanes only where they hold the runs; 'lanes' elsewhere is an error naming the
+    engine; an unknown engine is refused."""
+    inp = _inputs("hover", "backstepping", n_runs=2)
+    assert uses_lanes(inp) and not uses_lanes(inp, engine="scalar")
+    assert not uses_lanes(inp, plant="full")
+    with pytest.raises(ValueError, match="engine 'lanes' holds only"):
+        uses_lanes(inp, plant="full", engine="lanes")
+    with pytest.raises(ValueError, match="engine 'fast' is not one of"):
+        uses_lanes(inp, engine="fast")
+    ff = _inputs("hover", "backstepping-ff", n_runs=1)
+    assert not uses_lanes(ff)  # the feed-forward law is outside the common scope
+
+
+def test_packed_loop_vectorises():
+    """The RK4 step across lanes compiles to packed double instructions (AVX ymm registers):
+    the property the lane engine exists for."""
+    inp = _inputs("hover", "pd", n_runs=1)
+    run_inputs(inp, engine="lanes", parallel=False)
+    asm = "".join(lanes.lanes_group.inspect_asm().values())
+    packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
+    assert packed > 500, packed
