@@ -3,6 +3,8 @@ give the scalar batch engine's metrics and logs bit for bit, and the packed loop
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -100,11 +102,19 @@ def test_dispatch_falls_back_and_refuses_in_one_line():
     assert not uses_lanes(ff)  # the feed-forward law is outside the common scope
 
 
+def _has_avx2() -> bool:
+    from llvmlite import binding
+
+    return bool(binding.get_host_cpu_features().get("avx2", False))
+
+
+@pytest.mark.skipif(not _has_avx2(), reason="the host CPU has no AVX2: no 256-bit packed doubles to look for")
 def test_packed_loop_vectorises():
-    """The RK4 step across lanes compiles to packed double instructions (AVX ymm registers):
-    the property the lane engine exists for."""
+    """The RK4 step across lanes compiles to packed double instructions on 256-bit registers
+    (AVX ymm, 4 lanes per instruction): the property the lane engine exists for (measured on
+    znver3: about 2,800 such arithmetic instructions in the compiled group)."""
     inp = _inputs("hover", "pd", n_runs=1)
     run_inputs(inp, engine="lanes", parallel=False)
     asm = "".join(lanes.lanes_group.inspect_asm().values())
-    packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
-    assert packed > 500, packed
+    packed = len(re.findall(r"\bv(?:mul|add|sub|div)pd\s[^\n]*%ymm", asm))
+    assert packed > 1000, packed

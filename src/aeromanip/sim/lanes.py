@@ -338,7 +338,8 @@ def _lane_derivative(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
         for k in range(4):
             ws[do + (X_Q + k) * LANES + lane] = qdot[k]
         pj = OP + P_J_HEXA * LANES + lane
-        Jh = ((ws[pj], ws[pj + LANES], ws[pj + 2 * LANES]), (ws[pj + 3 * LANES], ws[pj + 4 * LANES], ws[pj + 5 * LANES]),
+        Jh = ((ws[pj], ws[pj + LANES], ws[pj + 2 * LANES]),
+              (ws[pj + 3 * LANES], ws[pj + 4 * LANES], ws[pj + 5 * LANES]),
               (ws[pj + 6 * LANES], ws[pj + 7 * LANES], ws[pj + 8 * LANES]))
         J = mat_add(Jh, J_arm)
         tau_arm = cross(h_arm, gb)
@@ -394,7 +395,8 @@ def lanes_rk4(ws: np.ndarray, nx: int, nr: int) -> None:
             ws[q0 + k * LANES] /= n
     for i in range(nr):
         for lane in range(LANES):
-            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], ws[OFC + i * LANES + lane]))
+            fc = ws[OFC + i * LANES + lane]
+            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], fc))
             j = OX + (X_ROT + i) * LANES + lane
             ws[j] = clipped if ws[OP + P_T_ROT * LANES + lane] <= 0.0 else ws[j]
 
@@ -466,8 +468,8 @@ def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST,
     groups spread over the cores with ``prange``."""
     for g in prange(X.shape[0] // LANES):
         # the prange index is unsigned: as int64, the serial driver's compiled group is reused
-        lanes_group(np.int64(g), X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS[g],
-                    ACT[g])
+        lanes_group(np.int64(g), X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK,
+                    WS[g], ACT[g])
 
 
 # the same body as lanes_batch on purpose (a function compiled twice with different options
