@@ -44,6 +44,29 @@ def test_lanes_equal_scalar_bit_for_bit(scenario, controller):
         assert np.all(scalar[:, S.M_GRASPED] == 1.0)  # the load joined the lane plant mid-run
 
 
+@pytest.mark.parametrize(
+    ("scenario", "controller", "vehicle", "overrides"),
+    [
+        ("grab", "pd-ff", None, ()),
+        ("grab", "backstepping-adaptive", None, ("control.knows_load=false",)),
+        ("pick-and-place", "backstepping", None, ()),  # the release: the load leaves the lane plant
+        ("pick-and-place", "backstepping-adaptive", None, ("control.knows_load=false",)),
+        ("hover", "backstepping", "hexa-tilted", ()),  # tilted rotors: lateral force rows of B act
+    ],
+)
+def test_lanes_equal_scalar_other_laws_events_and_vehicles(scenario, controller, vehicle, overrides):
+    """The other laws of the common scope, the release event and a fully actuated vehicle with the
+    paper's arm: bit for bit as the scalar engine."""
+    inp = _inputs(scenario, controller, overrides=overrides, vehicle=vehicle)
+    assert uses_lanes(inp)
+    scalar, _ = run_inputs(inp, engine="scalar")
+    lane, _ = run_inputs(inp, engine="lanes")
+    _same(scalar, lane)
+    assert np.all(scalar[:, S.M_STATUS] == S.STATUS_OK)
+    if scenario == "pick-and-place":
+        assert np.all(scalar[:, S.M_RELEASED] == 1.0)
+
+
 def test_lanes_mixed_lengths_events_and_divergence_with_log():
     """One group holds runs of different lengths, a forced early grasp, a tilt stop and a
     non-finite divergence, without and with rotor lag; metrics and the logged rows equal the
@@ -110,11 +133,27 @@ def _has_avx2() -> bool:
 
 @pytest.mark.skipif(not _has_avx2(), reason="the host CPU has no AVX2: no 256-bit packed doubles to look for")
 def test_packed_loop_vectorises():
-    """The RK4 step across lanes compiles to packed double instructions on 256-bit registers
-    (AVX ymm, 4 lanes per instruction): the property the lane engine exists for (measured on
-    znver3: about 2,800 such arithmetic instructions in the compiled group)."""
+    """The plant derivative across lanes compiles to packed double instructions on 256-bit
+    registers (AVX ymm, 4 lanes per instruction): the property the lane engine exists for.
+    Compiled here without the cache (a function loaded from numba's cache has no assembly to
+    inspect): one stage of lanes.lanes_rk4, the inlined :func:`lanes._lane_derivative`."""
+    from numba import njit
+
+    @njit(_nrt=False, error_model="numpy")
+    def one_stage(ws, nr):
+        lanes._lane_derivative(ws, lanes.OX, lanes.OK1, nr)
+
     inp = _inputs("hover", "pd", n_runs=1)
-    run_inputs(inp, engine="lanes", parallel=False)
-    asm = "".join(lanes.lanes_group.inspect_asm().values())
+    ws = np.zeros(lanes.WS_LANES)
+    for lane in range(lanes.LANES):
+        ws[lanes.OP + lane : lanes.OP + lanes.N_PAR * lanes.LANES : lanes.LANES] = inp.PAR[0]
+        ws[lanes.OX + lane : lanes.OX + inp.X.shape[1] * lanes.LANES : lanes.LANES] = inp.X[0]
+    nr = int(inp.PAR[0, lanes.P_N_ROT])
+    one_stage(ws, nr)
+    # the hover's initial state is an equilibrium of the paper plant: q_dot = 0, every lane alike
+    dq = ws[lanes.OK1 + S.X_Q * lanes.LANES : lanes.OK1 + (S.X_Q + 4) * lanes.LANES]
+    assert np.all(dq == 0.0)
+    asm = "".join(one_stage.inspect_asm().values())
     packed = len(re.findall(r"\bv(?:mul|add|sub|div)pd\s[^\n]*%ymm", asm))
-    assert packed > 1000, packed
+    scalar = len(re.findall(r"\bv(?:mul|add|sub|div)sd\s", asm))
+    assert packed > 300 and packed > scalar, (packed, scalar)
