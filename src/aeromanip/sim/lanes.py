@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from aeromanip._jit import block, kernel
+from aeromanip.layout import Field, Layout
 from aeromanip.model.chain import (
     C_N,
     C_PIVOT,
@@ -85,21 +86,42 @@ NX_MAX = N_RIGID + 2 * NJ + MAX_ROTORS  # room of one state in the workspace
 X_THD = X_TH + NJ
 X_ROT = X_TH + 2 * NJ
 
-# the group's flat workspace: regions of (entries x LANES), lane index innermost
-OX = 0  # the state
-OXT = OX + NX_MAX * LANES  # the RK4 trial state
-OK1 = OXT + NX_MAX * LANES  # the four stages
-OK2 = OK1 + NX_MAX * LANES
-OK3 = OK2 + NX_MAX * LANES
-OK4 = OK3 + NX_MAX * LANES
-OFC = OK4 + NX_MAX * LANES  # rotor commands held over the step, N
-OTJ = OFC + MAX_ROTORS * LANES  # joint torque commands, N m
-ODIST = OTJ + NJ * LANES  # disturbance (force, torque, wind)
-ODT = ODIST + N_DIST * LANES  # the step, s
-OTRIG = ODT + LANES  # cos, sin of the two cumulative joint angles of the stage
-OWR = OTRIG + 4 * LANES  # the rotors' body wrench of the stage (F, tau)
-OP = OWR + 6 * LANES  # the plant's parameter vectors
-WS_LANES = OP + N_PAR * LANES
+# the group's flat workspace: fields of (entries x LANES), lane index innermost (entry v of
+# lane l at offset + v * LANES + l)
+LANE_WORKSPACE = Layout(
+    "lane_workspace",
+    "One group's flat workspace in the lane engine (sim/lanes.py): every field holds its entries "
+    "for all ``LANES`` lanes, entry ``v`` of lane ``l`` at ``v * LANES + l``.",
+    [
+        Field("x", NX_MAX * LANES, "mixed", "the state (model STATE), room for MAX_ROTORS rotors"),
+        Field("xt", NX_MAX * LANES, "mixed", "the RK4 trial state"),
+        Field("k1", NX_MAX * LANES, "mixed", "RK4 stage 1: the state derivative"),
+        Field("k2", NX_MAX * LANES, "mixed", "RK4 stage 2"),
+        Field("k3", NX_MAX * LANES, "mixed", "RK4 stage 3"),
+        Field("k4", NX_MAX * LANES, "mixed", "RK4 stage 4"),
+        Field("f_cmd", MAX_ROTORS * LANES, "N", "rotor commands held over the step"),
+        Field("tau_j", NJ * LANES, "N m", "joint torque commands held over the step"),
+        Field("dist", N_DIST * LANES, "mixed", "disturbance (model DISTURBANCE): force, torque, wind"),
+        Field("dt", LANES, "s", "the physics step"),
+        Field("trig", 2 * NJ * LANES, "1", "cos, sin of each cumulative joint angle of the stage"),
+        Field("wrench", 6 * LANES, "mixed", "the rotors' body wrench of the stage: F (N), tau (N m)"),
+        Field("par", N_PAR * LANES, "mixed", "the plant's parameter vector (model PARAMS)"),
+    ],
+)
+OX = LANE_WORKSPACE.offset("x")
+OXT = LANE_WORKSPACE.offset("xt")
+OK1 = LANE_WORKSPACE.offset("k1")
+OK2 = LANE_WORKSPACE.offset("k2")
+OK3 = LANE_WORKSPACE.offset("k3")
+OK4 = LANE_WORKSPACE.offset("k4")
+OFC = LANE_WORKSPACE.offset("f_cmd")
+OTJ = LANE_WORKSPACE.offset("tau_j")
+ODIST = LANE_WORKSPACE.offset("dist")
+ODT = LANE_WORKSPACE.offset("dt")
+OTRIG = LANE_WORKSPACE.offset("trig")
+OWR = LANE_WORKSPACE.offset("wrench")
+OP = LANE_WORKSPACE.offset("par")
+WS_LANES = LANE_WORKSPACE.size()
 
 _PC = OP + P_CHAIN * LANES  # the packed chain within the parameters
 
