@@ -14,6 +14,7 @@ from aeromanip.control.layout import CONTROLLER_STATE, GAINS, REFERENCE
 from aeromanip.control.protocol import COMMAND, CONTROL_INPUT
 from aeromanip.layout import Layout
 from aeromanip.model.layout import DISTURBANCE, FIXED, PARAMS, STATE
+from aeromanip.sim.lanes import LANE_WORKSPACE
 from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
 
 # in the order a reader meets them: the plant, the controller, the loop
@@ -29,6 +30,7 @@ LAYOUTS: tuple[tuple[str, Layout], ...] = (
     ("aeromanip.sim.layout", REFERENCE),
     ("aeromanip.sim.layout", LOG_ROW),
     ("aeromanip.sim.layout", WORK),
+    ("aeromanip.sim.lanes", LANE_WORKSPACE),
     ("aeromanip.control.protocol", CONTROL_INPUT),
     ("aeromanip.control.protocol", COMMAND),
 )
