@@ -14,7 +14,7 @@ table is not generated here: timings depend on the machine and its load, so it n
 benchmark and the load of the run that gave each number.
 
 Takes a few minutes (the reproduction, every vehicle's grab, the full-plant study, the example
-campaign with its 500 runs per controller, the attribution runs).
+campaign with its 500 runs per controller, the attribution runs, the adaptive law's unknown loads).
 """
 
 from __future__ import annotations
@@ -93,6 +93,7 @@ GENERATORS: dict[str, Callable[[], str]] = {
     "attribution-place": _attribution("--scenario", "pick-and-place"),
     "attribution-place-hidden": _attribution("--scenario", "pick-and-place", "--set", "control.knows_load=false"),
     "campaign": campaign,
+    "adaptive-load": lambda: _tables(_run([sys.executable, "examples/adaptive_unknown_load.py"]))[0],
 }
 
 

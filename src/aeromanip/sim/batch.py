@@ -251,8 +251,17 @@ def run_batch(
 ) -> np.ndarray:
     """The loop metrics (``loop.M_*`` columns) of one run per seed, shape (len(seeds), N_METRICS):
     the scenario as ``aeromanip run`` runs it on ``vehicle``, only the seed differs (each run is
-    built by :func:`aeromanip.sim.assemble.assemble_run`, sharing one memo); ``engine``: as
-    :func:`run_inputs`."""
+    built by :func:`aeromanip.sim.assemble.assemble_run`, sharing one memo).
+
+    ``scenario``, ``controller`` (None: the config's), ``config`` (a TOML file merged over the
+    defaults), ``overrides`` (``--set`` strings), ``vehicle`` (a shipped name or a file) and
+    ``plant`` (``paper`` or ``full``) as on the command line; ``parallel``: runs spread over
+    numba's threads. ``engine``: ``"scalar"`` runs each run's loop alone; ``"lanes"`` steps groups
+    of ``sim.lanes.LANES`` runs in lockstep with the plant vectorised across them (the paper plant
+    with a 2-joint arm planar about x in the common controller scope only; other runs are refused
+    with a ``ValueError``); ``"auto"`` takes the lanes where they hold the runs. Both engines give
+    the same numbers bit for bit. :func:`aeromanip.analysis.metrics.metrics_dict` names one row's
+    metrics (with the run's time step)."""
     sc, cfg, _ = resolve_run(scenario, vehicle, config, overrides)
     memo: dict = {}
     rows = [assemble_run(cfg, sc, controller, seed=seed, memo=memo).batch_row() for seed in seeds]
