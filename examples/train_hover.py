@@ -15,18 +15,20 @@ with 64-step rollouts, 4096-sample minibatches, 10 epochs, and a wall-clock budg
 default env (box 100 m) and prints the hover error over the hold (5-10 s) next to the action
 that only holds the weight level (a = 0), as JSON on the last line.
 
-    nice -n 15 python examples/train_hover.py --max-minutes 17
+    OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python examples/train_hover.py [--seed 0] [--max-minutes 3]
 
-Measured (2026-12-18, the shared 2-core machine at load 8-12 from other jobs, ``nice -n 15``,
-torch 2.14.1 CPU, SB3 2.9.2): in 17 min of wall time (1022 s) PPO got only 86,528 timesteps
-(85 env-steps/s: at nice 15 on that load the process had about a tenth of a core). **It did not
-learn to hover in that budget**: on a fresh seed the deterministic policy drifts away (RMS
-position error over 5-10 s 3.60 m, max 6.19 m, tilt under 6 deg, return 270), worse than the
-zero action (which holds the weight level at the start height: 0.75 m below the hover point,
-RMS 0.750 m, return 359). The earlier run (2026-12-15, unbounded reward penalties, box 100 m, no
-normalisation, 64 envs) had 1 M timesteps in 1392 s and did not learn either (RMS 4.5 m). Not
-yet known: whether these settings learn with the CPU time to reach 1-5 M timesteps (this run had
-under 10 % of that); a run on an unloaded machine is the next step.
+Measured (2026-12-22, the project's 2-core machine with the test suite running on its other
+core, load about 2; torch 2.14.1 CPU, SB3 2.9.2, one thread each for torch and numba): in 3 min
+of training PPO got 2.68-2.80 M timesteps (14.9-15.6 k env-steps/s) and **learns to hover**. On a
+fresh seed the deterministic policy holds (0, 0, 1) m with an RMS position error over 5-10 s of
+3.7 / 6.0 / 8.6 mm for training seeds 0 / 1 / 2 (max 7.4 / 9.7 / 11.3 mm, tilt under 1.3 deg,
+return 496), against 0.750 m for the zero action (which holds the weight level at the start
+height, 0.75 m below the hover point; return 359). Seed 0's mean episode return passed 450 at
+0.85 M timesteps and 480 at 1.77 M (500 is the most an episode can earn). The env's kernel
+compiles once before the clock starts (about 2.5 min in a fresh cache). Earlier runs did not
+learn: the 2026-12-18 one with these settings was starved of CPU (86,528 timesteps in 17 min at
+``nice -n 15`` on a machine at load 8-12); the 2026-12-15 one, 1 M timesteps in 23 min with
+unbounded reward penalties, no normalisation and a 100 m box, drifted away.
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ def hover_error(policy, seed: int, control_rate: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=int, default=5_000_000, help="upper bound (see --max-minutes)")
-    ap.add_argument("--max-minutes", type=float, default=18.0, help="training wall-time budget")
+    ap.add_argument("--max-minutes", type=float, default=3.0, help="training wall-time budget")
     ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--control-rate", type=float, default=50.0, help="Hz (50: 500 steps per 10 s episode)")
     ap.add_argument("--box", type=float, default=2.0,
@@ -145,6 +147,9 @@ def main() -> None:
 
     venv = AeromanipVectorEnv(args.num_envs, "hover", control_rate=args.control_rate,
                               overrides=(f"simulation.box={args.box}",), autoreset_mode=AutoresetMode.SAME_STEP)
+    # compile (or load) the env's kernel before the wall-clock budget starts; learn() resets anyway
+    venv.reset(seed=args.seed)
+    venv.step(np.zeros((args.num_envs, *venv.single_action_space.shape), dtype=np.float32))
     # observations span metres, radians and rad/s and returns are ~0.05-1 per step: normalise both
     env = VecNormalize(SB3VecEnv(venv, args.seed), norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=10, gamma=0.99, gae_lambda=0.95,

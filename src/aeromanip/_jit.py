@@ -118,10 +118,11 @@ def python_of(f: F) -> F:
 
 log = logging.getLogger("aeromanip.jit")
 
-# What the notice promises, s: a cold `aeromanip run grab` on an unloaded 2-core machine (issue 13
-# measured 25-30 s before runs compiled only their own plant and scope; bench/bench_coldstart.py
-# measured 18-26 % less after, on a loaded machine). A rough figure: a slower machine takes longer.
-COLD_COMPILE_S = 20
+# What the notice promises, s: a cold `aeromanip run grab` or `reproduce` on the project's 2-core
+# machine since the general core: bench/bench_coldstart.py measured 99.5 s of CPU (2026-12-18), a
+# fresh clone's first `reproduce` run 137 s of wall time with the test suite on the other core
+# (2026-12-22). A rough figure: a faster machine takes less, a loaded one more.
+COLD_COMPILE_S = 100
 
 
 def is_compiled_or_cached(dispatcher) -> bool:
