@@ -119,10 +119,10 @@ def python_of(f: F) -> F:
 log = logging.getLogger("aeromanip.jit")
 
 # What the notice promises, s: a cold `aeromanip run grab` or `reproduce` on the project's 2-core
-# machine since the general core: bench/bench_coldstart.py measured 99.5 s of CPU (2026-12-18), a
-# fresh clone's first `reproduce` run 137 s of wall time with the test suite on the other core
-# (2026-12-22). A rough figure: a faster machine takes less, a loaded one more.
-COLD_COMPILE_S = 100
+# machine: bench/bench_coldstart.py measured 90 s of CPU for `run grab` (2026-12-22, load 1.3-1.8),
+# a fresh clone's first `reproduce` run 137 s of wall time with the test suite on the other core.
+# A rough figure: a faster machine takes less, a loaded one more.
+COLD_COMPILE_S = 90
 
 
 def is_compiled_or_cached(dispatcher) -> bool:
