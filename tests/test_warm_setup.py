@@ -77,6 +77,28 @@ def test_another_seed_or_law_is_built_for_itself() -> None:
     assert not np.array_equal(a.setup.cpar, b.setup.cpar)
 
 
+def test_an_edited_urdf_is_read_again(tmp_path) -> None:
+    """A URDF arm's Config holds the file's path, not its contents: runs built after the file
+    changed (a notebook editing it) must see the new masses, not the process's kept parts."""
+    import shutil
+    from importlib.resources import files
+
+    data = files("aeromanip.data") / "vehicles"
+    for name in ("octo-6dof.toml", "octo-6dof.urdf"):
+        shutil.copy(str(data / name), tmp_path / name)
+    vehicle = str(tmp_path / "octo-6dof.toml")
+    sc, cfg, _ = resolve_run("grab", vehicle)
+    before = assemble_run(cfg, sc, "backstepping").setup.par.copy()
+    urdf = tmp_path / "octo-6dof.urdf"
+    text = urdf.read_text(encoding="utf-8")
+    assert '<mass value="0.25"/>' in text
+    urdf.write_text(text.replace('<mass value="0.25"/>', '<mass value="0.3"/>'), encoding="utf-8")
+    sc2, cfg2, _ = resolve_run("grab", vehicle)
+    after = assemble_run(cfg2, sc2, "backstepping").setup.par
+    assert not np.array_equal(after, before)
+    np.testing.assert_array_equal(after, assemble_run(cfg2, sc2, "backstepping", memo={}).setup.par)
+
+
 @pytest.mark.parametrize("sizes", [{"nx": 19, "n_rotors": 6, "n_joints": 2}, {"nx": 13, "n_rotors": 4, "n_joints": 0},
                                    {"nx": 29, "n_rotors": 8, "n_joints": 6}])
 def test_layout_slices_in_one_pass_equal_offset_and_width(sizes: dict[str, int]) -> None:

@@ -31,6 +31,7 @@ from aeromanip.scenarios.loader import Plan, check_for_vehicle, load_scenario, p
 from aeromanip.scenarios.schema import Scenario
 from aeromanip.sim import loop as S
 from aeromanip.sim.run import ClosedLoop, settings_vector
+from aeromanip.vehicle.build import arm_kind
 from aeromanip.vehicle.catalog import VehicleChoice, choose_vehicle, load_vehicle_config
 
 __all__ = ["BATCH_KEYS", "RunInputs", "VehicleChoice", "assemble_run", "choose_vehicle", "resolve_run"]
@@ -87,14 +88,18 @@ class RunInputs:
 
 
 def _cached(memo: MutableMapping[Any, Any], key: tuple, make: Callable[[], Any]) -> Any:
-    if key not in memo:
-        memo[key] = make()
-    return memo[key]
+    # one lookup: another thread may clear the process memo between a store and a second read
+    v = memo.get(key)
+    if v is None:
+        v = memo[key] = make()
+    return v
 
 
 # Without a caller's memo, the parts built from frozen inputs (configs, scenarios) are kept for
 # the process, so a second run of the same scenario and vehicle (another seed, another law) does
-# not plan and build them again (the warm ``run_scenario``, issue 13); the run gets copies.
+# not plan and build them again (the warm ``run_scenario``, issue 13); the run gets copies. Not
+# for a URDF arm: its Config holds the file's path, not its contents, and the file may change
+# between runs of one process (a notebook), so it is read again (as the loader does).
 _PROCESS_MEMO: dict[Any, Any] = {}
 _PROCESS_MEMO_MAX = 256
 
@@ -129,9 +134,12 @@ def assemble_run(
     belief = world if belief is None else belief
     own = memo is not None
     if not own:
-        if len(_PROCESS_MEMO) >= _PROCESS_MEMO_MAX:
-            _PROCESS_MEMO.clear()
-        memo = _PROCESS_MEMO
+        if arm_kind(plant_cfg.arm) == "urdf" or arm_kind(ccfg.arm) == "urdf":
+            memo = {}
+        else:
+            if len(_PROCESS_MEMO) >= _PROCESS_MEMO_MAX:
+                _PROCESS_MEMO.clear()
+            memo = _PROCESS_MEMO
     assert memo is not None
     par = _cached(memo, ("par", plant_cfg), lambda: build_params(plant_cfg))
     mpar = par if ccfg is plant_cfg else _cached(memo, ("par", ccfg), lambda: build_params(ccfg))
