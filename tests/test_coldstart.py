@@ -249,7 +249,8 @@ def test_python_of_gives_the_compiled_numbers_bit_for_bit(vehicle: str | None) -
 
 def test_a_plan_compiles_nothing(tmp_path) -> None:
     """In a fresh process and an empty cache, configuring and planning a grab (inverse
-    kinematics, holding torques, hover trim, gains) compiles no function and loads none."""
+    kinematics, holding torques, hover trim, gains, the adaptive law's reference inertia)
+    compiles no function and loads none."""
     code = (
         "from numba.core import event as ev\n"
         "seen = []\n"
@@ -260,7 +261,8 @@ def test_a_plan_compiles_nothing(tmp_path) -> None:
         "from aeromanip.sim.assemble import assemble_run, resolve_run\n"
         "for v in (None, 'octo-6dof'):\n"
         "    sc, cfg, _ = resolve_run('grab', v)\n"
-        "    assemble_run(cfg, sc, 'backstepping')\n"
+        "    for law in ('backstepping', 'backstepping-adaptive'):\n"
+        "        assemble_run(cfg, sc, law)\n"
         "print(seen)\n"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))

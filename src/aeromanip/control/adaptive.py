@@ -68,7 +68,11 @@ hangs on (``Y_L = sum_k l_k Y_k`` for a straight planar arm), so load and link e
 told apart from gravity alone. The gripper's report separates them in time: with the gripper
 open the link moments adapt and ``m_L = 0``; when it closes, the link moments freeze (learned
 during the reach) and the load adapts, starting from the controller's belief
-(``control.knows_load``) or from 0; when it opens, the load estimate returns to 0.
+(``control.knows_load``) or from 0; when it opens, the load estimate returns to 0. In each phase
+only that phase's coordinates of ``p^`` move, so (A6) holds for the load phase only if the frozen
+link moments are exact: their leftover error ``p~_links`` adds ``s^T Y_links p~_links`` to
+``V_dot``, a bounded disturbance as above (small where the reach learned them: link 2's moment
+to within 2 % noise-free on the grab, tests/test_control_adaptive.py).
 
 Gains per vehicle: ``Gamma = gamma / m_ref`` with ``gamma`` from ``[control.adaptive]`` and
 ``m_ref`` the mean diagonal of the controller's ``M(theta_0)`` at the initial pose (gains.py), so
@@ -84,7 +88,7 @@ import math
 
 import numpy as np
 
-from aeromanip._jit import block, kernel
+from aeromanip._jit import block, kernel, python_of
 from aeromanip.control.arm_control import joint_reference
 from aeromanip.control.layout import (
     C_ADAPT_LAMBDA,
@@ -276,12 +280,14 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
 def reference_inertia(mpar: np.ndarray, theta: np.ndarray) -> float:
     """``m_ref`` (kg m^2): the mean diagonal of the fixed-base ``M(theta)`` of the model ``mpar``
     without a load, the scale of ``Gamma = gamma / m_ref`` (module docstring); 1 without an arm."""
-    nj = n_joints(mpar)
+    # called once per run's setup: interpreted (python_of, the same operations), so that setting
+    # up an adaptive run compiles nothing (the cold start)
+    nj = python_of(n_joints)(mpar)
     if nj == 0:
         return 1.0
     kin, M = np.zeros(KIN_SIZE), np.zeros(nj * nj)
-    chain_fk(mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE].copy(), np.asarray(theta, dtype=float), 0.0, kin)
-    chain_mass_matrix(kin, M)
+    python_of(chain_fk)(mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE].copy(), np.asarray(theta, dtype=float), 0.0, kin)
+    python_of(chain_mass_matrix)(kin, M)
     return float(np.trace(M.reshape(nj, nj))) / nj
 
 
