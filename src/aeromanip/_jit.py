@@ -34,6 +34,8 @@ from typing import Any, TypeVar
 import numba
 from numba import njit
 
+from aeromanip import _fast_inline
+
 
 def source_hash() -> str:
     """Hash of every source file of the package (16 hex digits): which code produced a result."""
@@ -64,6 +66,7 @@ def _source_keyed_cache_dir() -> str:
 
 
 numba.config.CACHE_DIR = _source_keyed_cache_dir()
+_fast_inline.apply()  # before anything compiles: halves a cold compile (see the module)
 
 kernel = njit(cache=True, inline="always", _nrt=False, error_model="numpy")
 block = njit(cache=True, _nrt=False, error_model="numpy")
