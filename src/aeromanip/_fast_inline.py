@@ -15,8 +15,11 @@ This module (applied on import of :mod:`aeromanip._jit`, before anything compile
 callee's untyped IR for the duration of one top-level compile (cleared when the outermost
 ``numba:compile`` event ends; numba's inliner copies it before changing it), and copies the
 blocks of one IR with one memo, so their scope is copied once, as it is one object in the IR
-being copied. Both apply only to callees defined in aeromanip; anything else in the process
-is inlined by numba's code unchanged.
+being copied. ``inline_ir`` also makes a second deep copy, "an unmutated copy of the callee_ir
+to return", which its only caller here (``InlineInlinables``) discards: for our callees that
+copy is shallow (new blocks and statement lists, shared statements). All of this applies only
+to callees defined in aeromanip; anything else in the process is inlined by numba's code
+unchanged.
 
 The inlined IR is the same IR, so the compiled code computes the same numbers bit for bit
 (the test suite runs with it; ``bench/bench_coldstart.py --src`` compares metrics byte for byte
@@ -41,6 +44,7 @@ _untyped_ir: dict[Any, Any] = {}  # callee function -> its untyped IR, within on
 _depth = [0]  # nesting of numba:compile events (compiles started from within compiles)
 _sharing = [False]  # inside inline_ir of one of our callees
 _scope_memos: dict[int, dict[int, Any]] = {}  # id(scope) -> the deepcopy memo of its blocks
+_scope_copies: set[int] = set()  # ids of the scopes those copies made (alive in the memos)
 applied = False
 
 
@@ -54,35 +58,47 @@ def _expected_shape(icc: Any) -> bool:
     if worker is None or getattr(icc, "copy", None) is not copy:
         return False
     try:
+        from numba.core.untyped_passes import InlineInlinables
+
         f = list(inspect.signature(worker.inline_function).parameters)
         g = list(inspect.signature(worker.inline_ir).parameters)
         src = inspect.getsource(worker.inline_ir)
-    except (AttributeError, TypeError, ValueError, OSError):
+        caller = inspect.getsource(InlineInlinables._do_work)
+    except (AttributeError, TypeError, ValueError, OSError, ImportError):
         return False
     return (
         f == ["self", "caller_ir", "block", "i", "function", "arg_typs"]
         and g[:6] == ["self", "caller_ir", "block", "i", "callee_ir", "callee_freevars"]
         and hasattr(worker, "run_untyped_passes")
         and "copy.deepcopy(the_ir.blocks[block_label])" in src
+        and src.count("copy_ir(") == 3  # the definition, the working copy, the copy to return
+        and "_, _, _, new_blocks" in caller  # the copy to return is discarded
     )
 
 
 class _CopyModule:
     """Stands in for the ``copy`` module inside numba's inliner: a block of one of our callees
-    is copied with the memo of its scope, so all blocks of one IR share one copy of it."""
+    is copied with the memo of its scope, so all blocks of one IR share one copy of it; a block
+    of that copy (the copy numba returns and its caller discards) is copied shallow."""
 
     copy = staticmethod(copy.copy)
 
     @staticmethod
     def deepcopy(x: Any, memo: dict[int, Any] | None = None) -> Any:
-        if memo is None and _sharing[0]:
-            scope = getattr(x, "scope", None)
-            if scope is not None:
-                memo = _scope_memos.get(id(scope))
-                if memo is None:
-                    # the memo keeps the original alive, so its id is not reused meanwhile
-                    memo = _scope_memos[id(scope)] = {id(_scope_memos): [scope]}
-        return copy.deepcopy(x, memo)
+        scope = getattr(x, "scope", None) if memo is None and _sharing[0] else None
+        if scope is None:
+            return copy.deepcopy(x, memo)
+        if id(scope) in _scope_copies:  # a block of the working copy: numba's copy to return
+            shallow = copy.copy(x)
+            shallow.body = list(x.body)
+            return shallow
+        memo = _scope_memos.get(id(scope))
+        if memo is None:
+            # the memo keeps the original alive, so its id is not reused meanwhile
+            memo = _scope_memos[id(scope)] = {id(_scope_memos): [scope]}
+        out = copy.deepcopy(x, memo)
+        _scope_copies.add(id(memo[id(scope)]))
+        return out
 
 
 def apply() -> bool:
@@ -131,6 +147,7 @@ def apply() -> bool:
         finally:
             _sharing[0] = outer
             _scope_memos.clear()
+            _scope_copies.clear()
 
     event.register("numba:compile", _TopLevel())
     icc.copy = _CopyModule  # type: ignore[assignment]

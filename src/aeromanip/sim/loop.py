@@ -243,7 +243,9 @@ def end_effector_body(x: np.ndarray, par: np.ndarray):
     return end_effector_body_general(x, par)
 
 
-@kernel
+# A separate function: inlined, its unrolled rotations were copied into every caller of
+# end_effector_world (the grasp, the release, the log row) though the paper arm never runs them
+@block
 def end_effector_body_general(x: np.ndarray, par: np.ndarray):
     """End effector in body axes from O_h, m (zeros without an arm), any chain: the chain's frames
     from the root to the tip link only (one sin/cos per joint; the same rotations as ``chain_fk``)."""
@@ -428,7 +430,8 @@ def tick_events(
     return False
 
 
-@kernel
+# A separate function: it runs once per run, so inlining it bought nothing but compile time
+@block
 def tick_release(
     k: int, x: np.ndarray, par: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, sv: np.ndarray,
     metrics: np.ndarray,
