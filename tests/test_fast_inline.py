@@ -16,7 +16,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+import pytest
+from numba import njit, prange
+from numba.core import errors, untyped_passes
 from numba.core import inline_closurecall as icc
 
 import aeromanip._jit  # noqa: F401  (applies it, as on every import of the compiled core)
@@ -107,7 +109,18 @@ def test_the_memo_does_not_outlive_a_compile() -> None:
     assert njit(ns["first"])(1.0) == 2.0
     ns["K"] = 10.0  # numba freezes globals when it builds the IR: the second compile builds it anew
     assert njit(ns["second"])(1.0) == 11.0
-    assert not _fast_inline._untyped_ir
+    assert not _fast_inline._INSTALLED["numba"].untyped_ir
+
+
+def test_a_failed_compile_leaves_no_state() -> None:
+    ns = _probe_namespace(1.0)
+    exec("def leaf(x):\n    return x + K\n", ns)
+    exec("def broken(x):\n    return kleaf(x) + 'a'\n", ns)
+    ns["kleaf"] = njit(inline="always")(ns["leaf"])
+    with pytest.raises(errors.TypingError):
+        njit(ns["broken"])(1.0)
+    state = _fast_inline._INSTALLED["numba"]
+    assert state.depth == 0 and not state.untyped_ir and not state.sharing and not state.scope_memos
 
 
 def test_code_outside_aeromanip_is_inlined_by_numba_itself(monkeypatch) -> None:
@@ -134,3 +147,58 @@ def test_the_shape_check_refuses_an_unknown_inliner() -> None:
     assert not _fast_inline._expected_shape(Other)
     assert _fast_inline.apply()  # already in place: applying again changes nothing
     assert icc.InlineWorker.inline_ir.__name__ == "inline_ir_shared"
+
+
+def test_numba_cudas_inliner_has_the_shape_too() -> None:
+    """numba-cuda (the gpu extra) compiles the core as device functions with its own copy of the
+    inliner; sim/gpu.py applies the same change there (the PTX tests in test_gpu.py run with it)."""
+    pytest.importorskip("numba_cuda", reason="numba-cuda not installed (pip install aeromanip[gpu])")
+    assert _fast_inline.apply_cuda()
+    from numba.cuda.core import inline_closurecall as cuda_icc
+
+    assert cuda_icc.InlineWorker.inline_ir.__name__ == "inline_ir_shared"
+
+
+def test_two_calls_in_one_prange_body_compile_as_in_numba() -> None:
+    """Each call site's inlined variables get their own names: with one shared prefix parfors took
+    the second site's for SSA versions of the first's ("Overwrite of parallel loop index")."""
+    ns = _probe_namespace(0.0)
+    ns["prange"] = prange
+    exec("def leaf(x):\n    y = x * 2.0\n    return y\n", ns)
+    ns["kleaf"] = njit(inline="always")(ns["leaf"])
+    exec("def par(a, b):\n    for i in prange(a.size):\n        a[i] = kleaf(i) + kleaf(b[i])\n    return a\n", ns)
+    b = np.arange(8.0)
+    np.testing.assert_array_equal(njit(parallel=True)(ns["par"])(np.zeros(8), b), 2.0 * np.arange(8.0) + 2.0 * b)
+
+
+def test_call_sites_get_distinct_variables(monkeypatch) -> None:
+    ns = _probe_namespace(0.0)
+    exec("def leaf(x):\n    y = x * 2.0\n    return y\n", ns)
+    ns["kleaf"] = njit(inline="always")(ns["leaf"])
+    exec("def ser(a):\n    return kleaf(a) + kleaf(a + 1.0)\n", ns)
+    seen = {}
+    run_pass = untyped_passes.InlineInlinables.run_pass
+
+    def spy(self, state):
+        out = run_pass(self, state)
+        if state.func_id.func_name == "ser":
+            scope = next(iter(state.func_ir.blocks.values())).scope
+            seen["names"] = sorted(n for n in scope.localvars._con if n.startswith("leaf") and n.endswith("_y"))
+            seen["versions"] = {k: v for k, v in scope.var_redefinitions.items() if k.startswith("leaf")}
+        return out
+
+    monkeypatch.setattr(untyped_passes.InlineInlinables, "run_pass", spy)
+    assert njit(ns["ser"])(1.0) == 6.0
+    assert len(seen["names"]) == 2 and not seen["versions"]
+
+
+def test_callers_with_other_rewrite_flags_get_numbas_results() -> None:
+    """Callers with and without rewrites (dead-branch pruning) get numba's own results: the memo
+    lives within one inlining pass and is keyed on the flags that shape the callee's IR."""
+    ns = _probe_namespace(0.0)
+    exec("def leaf(x):\n    if K > 0.0:\n        return x + 'a'\n    return x\n", ns)
+    ns["kleaf"] = njit(inline="always")(ns["leaf"])
+    exec("def plain(x):\n    return kleaf(x)\n", ns)
+    assert njit(ns["plain"])(1.0) == 1.0  # the string branch pruned (K = 0) before typing
+    with pytest.raises(errors.TypingError):
+        njit(no_rewrites=True)(ns["plain"])(1.0)  # numba's own result: no pruning, a typing error

@@ -10,20 +10,26 @@ in numba's untyped inliner, not in LLVM, for two reasons:
 2. **Copying the callee once per block.** ``inline_ir`` deep-copies the callee's IR block by
    block, each with a fresh ``deepcopy`` memo, so the scope shared by all blocks (every
    variable of the function) is copied again for each block: quadratic in the callee's size.
+   It then makes a second deep copy, "an unmutated copy of the callee_ir to return", which its
+   caller (``InlineInlinables``) discards.
 
-This module (applied on import of :mod:`aeromanip._jit`, before anything compiles) memoises the
-callee's untyped IR for the duration of one top-level compile (cleared when the outermost
-``numba:compile`` event ends; numba's inliner copies it before changing it), and copies the
-blocks of one IR with one memo, so their scope is copied once, as it is one object in the IR
-being copied. ``inline_ir`` also makes a second deep copy, "an unmutated copy of the callee_ir
-to return", which its only caller here (``InlineInlinables``) discards: for our callees that
-copy is shallow (new blocks and statement lists, shared statements). All of this applies only
-to callees defined in aeromanip; anything else in the process is inlined by numba's code
-unchanged.
+This module memoises the callee's untyped IR while the outermost ``InlineInlinables`` pass runs
+(the callee's own pipeline runs inside it; numba's inliner copies the IR before changing it),
+copies the blocks of one IR with one memo, so their scope is copied once, as it is one object
+in the IR being copied, and makes the discarded second copy shallow (new blocks and statement
+lists, shared statements). All of this applies only to callees defined in aeromanip; anything
+else in the process is inlined by numba's code unchanged. :func:`apply` installs it into
+numba's inliner (on import of :mod:`aeromanip._jit`, before anything compiles) and
+:func:`apply_cuda` into numba-cuda's copy of it (on import of :mod:`aeromanip.sim.gpu`).
 
-The inlined IR is the same IR, so the compiled code computes the same numbers bit for bit
-(the test suite runs with it; ``bench/bench_coldstart.py --src`` compares metrics byte for byte
-against a tree without it). Measured: 87 -> 46 s of CPU for a cold ``run grab``.
+The inlined IR is the same IR, so the compiled code is the same machine code
+(``tests/test_fast_inline.py`` compares the assembly of a cold compile with and without it, up
+to numba's function-uid counters; ``bench/bench_coldstart.py`` compares metrics byte for byte
+against a tree without it). A memo hit hands numba a shallow copy with a fresh function
+identity and sets the caller's flags as a rebuild would (a review found both: without the
+first, two calls of a kernel in one ``prange`` body failed to compile), and the memo is keyed
+on the caller's flags that shape the untyped IR. Measured: a cold ``run grab`` 87 -> 41 s of
+CPU, numba-cuda's PTX of the whole loop 250 -> 90 s of wall time.
 
 It touches numba internals, so it checks their shape first and does nothing (a slower cold
 compile, the same results) where they differ. ``AEROMANIP_FAST_INLINE=0`` turns it off.
@@ -40,118 +46,186 @@ from typing import Any
 log = logging.getLogger("aeromanip.jit")
 
 _OURS = "aeromanip."
-_untyped_ir: dict[Any, Any] = {}  # callee function -> its untyped IR, within one top-level compile
-_depth = [0]  # nesting of numba:compile events (compiles started from within compiles)
-_sharing = [False]  # inside inline_ir of one of our callees
-_scope_memos: dict[int, dict[int, Any]] = {}  # id(scope) -> the deepcopy memo of its blocks
-_scope_copies: set[int] = set()  # ids of the scopes those copies made (alive in the memos)
-applied = False
 
 
 def _ours(func: Any) -> bool:
     return (getattr(func, "__module__", None) or "").startswith(_OURS)
 
 
-def _expected_shape(icc: Any) -> bool:
-    """Whether numba's inliner has the internals this module relies on (numba 0.60-0.68)."""
+def _flags_key(flags: Any) -> tuple:
+    """The caller's flags that change a callee's untyped IR (rewrites and dead-branch pruning,
+    parfors' comprehension inlining, loop lifting)."""
+    par = getattr(flags, "auto_parallel", None)
+    return (
+        getattr(flags, "no_rewrites", None),
+        par.encode() if hasattr(par, "encode") else par,
+        getattr(flags, "enable_looplift", None),
+    )
+
+
+# the two spellings of copy_ir's deep copy: numba's and numba-cuda's vendored inliner
+_COPY_LINES = ("copy.deepcopy(the_ir.blocks[block_label])", "copy.deepcopy(block)")
+
+
+def _expected_shape(icc: Any, untyped_passes: Any = None) -> bool:
+    """Whether an inliner module (numba's ``numba.core.inline_closurecall``, numba 0.60-0.68, or
+    numba-cuda's copy of it) has the internals this module relies on."""
     worker = getattr(icc, "InlineWorker", None)
     if worker is None or getattr(icc, "copy", None) is not copy:
         return False
     try:
-        from numba.core.untyped_passes import InlineInlinables
-
         f = list(inspect.signature(worker.inline_function).parameters)
         g = list(inspect.signature(worker.inline_ir).parameters)
         src = inspect.getsource(worker.inline_ir)
-        caller = inspect.getsource(InlineInlinables._do_work)
-    except (AttributeError, TypeError, ValueError, OSError, ImportError):
+        caller = inspect.getsource(untyped_passes.InlineInlinables._do_work)
+    except (AttributeError, TypeError, ValueError, OSError):
         return False
     return (
         f == ["self", "caller_ir", "block", "i", "function", "arg_typs"]
         and g[:6] == ["self", "caller_ir", "block", "i", "callee_ir", "callee_freevars"]
         and hasattr(worker, "run_untyped_passes")
-        and "copy.deepcopy(the_ir.blocks[block_label])" in src
+        and any(line in src for line in _COPY_LINES)
         and src.count("copy_ir(") == 3  # the definition, the working copy, the copy to return
         and "_, _, _, new_blocks" in caller  # the copy to return is discarded
+        and hasattr(untyped_passes.InlineInlinables, "run_pass")
+        and "state.flags.enable_ssa = enable_ssa" in inspect.getsource(worker.run_untyped_passes)
     )
 
 
-class _CopyModule:
-    """Stands in for the ``copy`` module inside numba's inliner: a block of one of our callees
-    is copied with the memo of its scope, so all blocks of one IR share one copy of it; a block
-    of that copy (the copy numba returns and its caller discards) is copied shallow."""
+class _Inliner:
+    """The patch's state for one inliner module (numba's, or numba-cuda's)."""
 
-    copy = staticmethod(copy.copy)
+    def __init__(self) -> None:
+        self.untyped_ir: dict[Any, Any] = {}  # callee function -> its untyped IR, in one top-level compile
+        self.depth = 0  # nesting of InlineInlinables passes (a callee's pipeline runs inside its caller's)
+        self.sharing = False  # inside inline_ir of one of our callees
+        self.scope_memos: dict[int, dict[int, Any]] = {}  # id(scope) -> the deepcopy memo of its blocks
+        self.scope_copies: set[int] = set()  # ids of the scopes those copies made (alive in the memos)
 
-    @staticmethod
-    def deepcopy(x: Any, memo: dict[int, Any] | None = None) -> Any:
-        scope = getattr(x, "scope", None) if memo is None and _sharing[0] else None
-        if scope is None:
-            return copy.deepcopy(x, memo)
-        if id(scope) in _scope_copies:  # a block of the working copy: numba's copy to return
-            shallow = copy.copy(x)
-            shallow.body = list(x.body)
-            return shallow
-        memo = _scope_memos.get(id(scope))
-        if memo is None:
-            # the memo keeps the original alive, so its id is not reused meanwhile
-            memo = _scope_memos[id(scope)] = {id(_scope_memos): [scope]}
-        out = copy.deepcopy(x, memo)
-        _scope_copies.add(id(memo[id(scope)]))
-        return out
+    def copy_module(self) -> Any:
+        """Stands in for the ``copy`` module inside the inliner: a block of one of our callees is
+        copied with the memo of its scope, so all blocks of one IR share one copy of it; a block
+        of that copy (the copy numba returns and its caller discards) is copied shallow."""
+        state = self
+
+        class _CopyModule:
+            copy = staticmethod(copy.copy)
+
+            @staticmethod
+            def deepcopy(x: Any, memo: dict[int, Any] | None = None) -> Any:
+                scope = getattr(x, "scope", None) if memo is None and state.sharing else None
+                if scope is None:
+                    return copy.deepcopy(x, memo)
+                if id(scope) in state.scope_copies:  # a block of the working copy: the copy to return
+                    shallow = copy.copy(x)
+                    shallow.body = list(x.body)
+                    return shallow
+                memo = state.scope_memos.get(id(scope))
+                if memo is None:
+                    # the memo keeps the original alive, so its id is not reused meanwhile
+                    memo = state.scope_memos[id(scope)] = {id(state.scope_memos): [scope]}
+                out = copy.deepcopy(x, memo)
+                state.scope_copies.add(id(memo[id(scope)]))
+                return out
+
+        return _CopyModule
+
+    def install(self, icc: Any, untyped_passes: Any) -> None:
+        worker = icc.InlineWorker
+        inline_ir = worker.inline_ir
+        run_pass = untyped_passes.InlineInlinables.run_pass
+        state = self
+
+        def run_pass_scoped(self, st):  # the memo lives while the outermost inlining pass runs
+            state.depth += 1
+            try:
+                return run_pass(self, st)
+            finally:
+                state.depth -= 1
+                if state.depth == 0:
+                    state.untyped_ir.clear()
+
+        def inline_function(self, caller_ir, block, i, function, arg_typs=None):  # numba's, memoised
+            if state.depth > 0 and _ours(function):
+                key = (function, *_flags_key(self.flags))
+                memo = state.untyped_ir.get(key)
+                if memo is None:
+                    callee_ir = state.untyped_ir[key] = self.run_untyped_passes(function)
+                else:
+                    # what numba's rebuild would differ in: run_untyped_passes turns the caller's
+                    # flags' SSA off, and each build gets a fresh function identity, whose unique
+                    # name prefixes the inlined variables (one shared name would make the second
+                    # call site's variables look like SSA versions of the first's to parfors)
+                    self.flags.enable_ssa = False
+                    callee_ir = copy.copy(memo)
+                    callee_ir.func_id = memo.func_id.derive()
+            else:
+                callee_ir = self.run_untyped_passes(function)
+            return self.inline_ir(caller_ir, block, i, callee_ir, function.__code__.co_freevars, arg_typs=arg_typs)
+
+        def inline_ir_shared(self, caller_ir, block, i, callee_ir, callee_freevars, *args, **kwargs):
+            func = getattr(getattr(callee_ir, "func_id", None), "func", None)
+            outer = state.sharing
+            state.sharing = _ours(func)
+            try:
+                return inline_ir(self, caller_ir, block, i, callee_ir, callee_freevars, *args, **kwargs)
+            finally:
+                state.sharing = outer
+                state.scope_memos.clear()
+                state.scope_copies.clear()
+
+        icc.copy = self.copy_module()
+        worker.inline_function = inline_function
+        worker.inline_ir = inline_ir_shared
+        untyped_passes.InlineInlinables.run_pass = run_pass_scoped
 
 
-def apply() -> bool:
-    """Install both changes into numba's inliner; returns whether they are in place."""
-    global applied
-    if applied:
+_INSTALLED: dict[str, _Inliner] = {}  # "numba" / "numba-cuda" -> its state
+
+
+def _apply(name: str, modules: Any) -> bool:
+    if name in _INSTALLED:
         return True
     if os.environ.get("AEROMANIP_FAST_INLINE", "1") == "0":
         return False
     try:
-        from numba.core import event
-        from numba.core import inline_closurecall as icc
+        icc, untyped_passes = modules()
     except ImportError:
         return False
-    if not _expected_shape(icc):
-        log.debug("numba's inliner is not the shape aeromanip._fast_inline expects: not applied")
+    if not _expected_shape(icc, untyped_passes):
+        log.debug("%s's inliner is not the shape aeromanip._fast_inline expects: not applied", name)
         return False
-    worker = icc.InlineWorker
-    inline_ir = worker.inline_ir
-
-    class _TopLevel(event.Listener):
-        def on_start(self, event: Any) -> None:
-            _depth[0] += 1
-
-        def on_end(self, event: Any) -> None:
-            _depth[0] -= 1
-            if _depth[0] <= 0:
-                _depth[0] = 0
-                _untyped_ir.clear()
-
-    def inline_function(self, caller_ir, block, i, function, arg_typs=None):  # numba's, memoised
-        if _depth[0] > 0 and _ours(function):
-            callee_ir = _untyped_ir.get(function)
-            if callee_ir is None:
-                callee_ir = _untyped_ir[function] = self.run_untyped_passes(function)
-        else:
-            callee_ir = self.run_untyped_passes(function)
-        return self.inline_ir(caller_ir, block, i, callee_ir, function.__code__.co_freevars, arg_typs=arg_typs)
-
-    def inline_ir_shared(self, caller_ir, block, i, callee_ir, callee_freevars, *args, **kwargs):
-        func = getattr(getattr(callee_ir, "func_id", None), "func", None)
-        outer = _sharing[0]
-        _sharing[0] = _ours(func)
-        try:
-            return inline_ir(self, caller_ir, block, i, callee_ir, callee_freevars, *args, **kwargs)
-        finally:
-            _sharing[0] = outer
-            _scope_memos.clear()
-            _scope_copies.clear()
-
-    event.register("numba:compile", _TopLevel())
-    icc.copy = _CopyModule  # type: ignore[assignment]
-    worker.inline_function = inline_function  # type: ignore[method-assign]
-    worker.inline_ir = inline_ir_shared  # type: ignore[method-assign]
-    applied = True
+    state = _INSTALLED[name] = _Inliner()
+    state.install(icc, untyped_passes)
     return True
+
+
+def _numba_modules() -> tuple[Any, Any]:
+    from numba.core import inline_closurecall as icc
+    from numba.core import untyped_passes
+
+    return icc, untyped_passes
+
+
+def _numba_cuda_modules() -> tuple[Any, Any]:
+    from numba.cuda.core import inline_closurecall as icc
+    from numba.cuda.core import untyped_passes
+
+    return icc, untyped_passes
+
+
+def apply() -> bool:
+    """Install the changes into numba's inliner (on import of :mod:`aeromanip._jit`); returns
+    whether they are in place."""
+    global applied
+    applied = _apply("numba", _numba_modules)
+    return applied
+
+
+def apply_cuda() -> bool:
+    """The same for numba-cuda's own copy of the inliner (on import of :mod:`aeromanip.sim.gpu`),
+    which compiles the core's functions as device functions."""
+    return _apply("numba-cuda", _numba_cuda_modules)
+
+
+applied = False

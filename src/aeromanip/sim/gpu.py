@@ -38,6 +38,7 @@ import numba
 import numpy as np
 from numba import cuda, types
 
+from aeromanip import _fast_inline
 from aeromanip.model.layout import P_N_ROT
 from aeromanip.sim import loop as S
 from aeromanip.sim.batch import BatchInputs
@@ -46,6 +47,7 @@ from aeromanip.sim.layout import METRICS
 from aeromanip.sim.plants import PLANTS
 
 SIMULATOR = bool(numba.config.ENABLE_CUDASIM)
+_fast_inline.apply_cuda()  # numba-cuda inlines with its own copy of numba's inliner
 DEFAULT_CC = (9, 0)  # H100 / H200
 THREADS_PER_BLOCK = 64  # 254 registers a thread: 64 threads a block fit a 64 K register file
 
