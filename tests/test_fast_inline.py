@@ -45,13 +45,32 @@ print(json.dumps({"applied": _fast_inline.applied, "asm": hashlib.sha256(asm.enc
 """
 
 
-def test_applied_on_the_installed_numba() -> None:
-    """If numba's inliner changes shape the patch steps aside; this says so, since the cold start
-    then doubles (issue 13)."""
-    assert _fast_inline.applied
+PTX_PROBE = r"""
+import hashlib, json, re
+from numba import cuda, types
+from aeromanip import _fast_inline
+from aeromanip.sim import gpu
+from aeromanip.sim.integrator import rk4_step_paper_planar
+
+def step_kernel(x, f_cmd, tau_j, dist, par, kbuf):
+    if cuda.grid(1) == 0:
+        rk4_step_paper_planar(x, f_cmd, tau_j, dist, par, 1e-3, kbuf)
+
+a1 = types.Array(types.float64, 1, "C")
+with gpu._target_cc((9, 0)):
+    ptx, _ = cuda.compile_ptx(step_kernel, (a1, a1, a1, a1, a1, types.Array(types.float64, 2, "C")), cc=(9, 0))
+ptx = re.sub(r"B[0-9]+v[0-9]+B", "B#v#B", ptx)
+# numba's environment declarations come out in the order their functions were built: compared as a set
+env = ".common .global .align 8 .u64 _ZN08NumbaEnv"
+code = "\n".join(line for line in ptx.splitlines() if not line.startswith(env))
+envs = "\n".join(sorted(line for line in ptx.splitlines() if line.startswith(env)))
+print(json.dumps({"applied": "numba-cuda" in _fast_inline._INSTALLED, "n": len(ptx),
+                  "code": hashlib.sha256(code.encode()).hexdigest(), "env": hashlib.sha256(envs.encode()).hexdigest()}))
+"""
 
 
-def test_same_machine_code_with_and_without(tmp_path: Path) -> None:
+def _both_ways(script: str, tmp_path: Path, *args: str) -> dict[str, dict]:
+    """``script``'s JSON line with the change off ("0") and on ("1"), two processes, fresh caches."""
     procs = {}
     for flag in ("0", "1"):
         env = dict(
@@ -61,7 +80,7 @@ def test_same_machine_code_with_and_without(tmp_path: Path) -> None:
             PYTHONPATH=str(ROOT / "src"),
         )
         procs[flag] = subprocess.Popen(
-            [sys.executable, "-c", PROBE, str(ROOT / "tests")],
+            [sys.executable, "-c", script, *args],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -69,13 +88,40 @@ def test_same_machine_code_with_and_without(tmp_path: Path) -> None:
         )
     out = {}
     for flag, p in procs.items():
-        stdout, stderr = p.communicate(timeout=600)
+        stdout, stderr = p.communicate(timeout=900)
         assert p.returncode == 0, stderr
         out[flag] = json.loads(stdout.strip().splitlines()[-1])
+    return out
+
+
+def test_applied_on_the_installed_numba() -> None:
+    """If numba's inliner changes shape the patch steps aside; this says so, since the cold start
+    then doubles (issue 13)."""
+    assert _fast_inline.applied
+
+
+def test_same_machine_code_with_and_without(tmp_path: Path) -> None:
+    out = _both_ways(PROBE, tmp_path, str(ROOT / "tests"))
     assert out["0"]["applied"] is False and out["1"]["applied"] is True
     assert out["0"]["n_asm"] > 50_000  # the whole inlined RK4 step, not a stub
     assert out["0"]["asm"] == out["1"]["asm"]
     assert out["0"]["x"] == out["1"]["x"]
+
+
+def test_same_ptx_with_and_without(tmp_path: Path) -> None:
+    """numba-cuda's inliner (sim/gpu.py applies the change there): the RK4 step as a device
+    function compiles to the same PTX, up to numba's uid counters and the order of its
+    environment declarations."""
+    pytest.importorskip("numba_cuda", reason="numba-cuda not installed (pip install aeromanip[gpu])")
+    from numba.cuda.cudadrv import nvvm
+
+    if not nvvm.is_available():
+        pytest.skip("libNVVM not found (the nvidia-nvvm wheel, in the gpu extra)")
+    out = _both_ways(PTX_PROBE, tmp_path)
+    assert out["0"]["applied"] is False and out["1"]["applied"] is True
+    assert out["0"]["n"] > 100_000  # the whole step, not a stub
+    assert out["0"]["code"] == out["1"]["code"]
+    assert out["0"]["env"] == out["1"]["env"]
 
 
 def _probe_namespace(k: float) -> dict:
