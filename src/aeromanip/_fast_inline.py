@@ -13,8 +13,9 @@ in numba's untyped inliner, not in LLVM, for two reasons:
    It then makes a second deep copy, "an unmutated copy of the callee_ir to return", which its
    caller (``InlineInlinables``) discards.
 
-This module memoises the callee's untyped IR while the outermost ``InlineInlinables`` pass runs
-(the callee's own pipeline runs inside it; numba's inliner copies the IR before changing it),
+This module memoises the callee's untyped IR for one top-level compile (from the start to the
+end of the outermost ``numba:compile`` event, or of the outermost ``InlineInlinables`` pass
+where no event comes, as in numba-cuda; numba's inliner copies the IR before changing it),
 copies the blocks of one IR with one memo, so their scope is copied once, as it is one object
 in the IR being copied, and makes the discarded second copy shallow (new blocks and statement
 lists, shared statements). All of this applies only to callees defined in aeromanip; anything
@@ -58,7 +59,7 @@ def _flags_key(flags: Any) -> tuple:
     par = getattr(flags, "auto_parallel", None)
     return (
         getattr(flags, "no_rewrites", None),
-        par.encode() if hasattr(par, "encode") else par,
+        par.encode() if par is not None and hasattr(par, "encode") else par,
         getattr(flags, "enable_looplift", None),
     )
 
@@ -97,7 +98,7 @@ class _Inliner:
 
     def __init__(self) -> None:
         self.untyped_ir: dict[Any, Any] = {}  # callee function -> its untyped IR, in one top-level compile
-        self.depth = 0  # nesting of InlineInlinables passes (a callee's pipeline runs inside its caller's)
+        self.depth = 0  # nesting of compiles and InlineInlinables passes (a callee's pipeline runs inside its caller's)
         self.sharing = False  # inside inline_ir of one of our callees
         self.scope_memos: dict[int, dict[int, Any]] = {}  # id(scope) -> the deepcopy memo of its blocks
         self.scope_copies: set[int] = set()  # ids of the scopes those copies made (alive in the memos)
@@ -130,20 +131,40 @@ class _Inliner:
 
         return _CopyModule
 
-    def install(self, icc: Any, untyped_passes: Any) -> None:
+    def enter(self) -> None:
+        self.depth += 1
+
+    def leave(self) -> None:
+        self.depth -= 1
+        if self.depth <= 0:
+            self.depth = 0
+            self.untyped_ir.clear()
+
+    def install(self, icc: Any, untyped_passes: Any, event: Any = None) -> None:
         worker = icc.InlineWorker
         inline_ir = worker.inline_ir
         run_pass = untyped_passes.InlineInlinables.run_pass
         state = self
 
-        def run_pass_scoped(self, st):  # the memo lives while the outermost inlining pass runs
-            state.depth += 1
+        def run_pass_scoped(self, st):  # the memo lives at least while the outermost inlining pass runs
+            state.enter()
             try:
                 return run_pass(self, st)
             finally:
-                state.depth -= 1
-                if state.depth == 0:
-                    state.untyped_ir.clear()
+                state.leave()
+
+        if event is not None:
+            # and, where numba reports compiles, for the whole top-level compile: the functions it
+            # compiles on the way (the blocks a loop calls) share the kernels' IR (51 -> 41 s of a
+            # cold run grab's CPU against the pass alone)
+            class _TopLevel(event.Listener):
+                def on_start(self, ev: Any) -> None:
+                    state.enter()
+
+                def on_end(self, ev: Any) -> None:
+                    state.leave()
+
+            event.register("numba:compile", _TopLevel())
 
         def inline_function(self, caller_ir, block, i, function, arg_typs=None):  # numba's, memoised
             if state.depth > 0 and _ours(function):
@@ -189,29 +210,31 @@ def _apply(name: str, modules: Any) -> bool:
     if os.environ.get("AEROMANIP_FAST_INLINE", "1") == "0":
         return False
     try:
-        icc, untyped_passes = modules()
+        icc, untyped_passes, event = modules()
     except ImportError:
         return False
     if not _expected_shape(icc, untyped_passes):
         log.debug("%s's inliner is not the shape aeromanip._fast_inline expects: not applied", name)
         return False
     state = _INSTALLED[name] = _Inliner()
-    state.install(icc, untyped_passes)
+    state.install(icc, untyped_passes, event)
     return True
 
 
-def _numba_modules() -> tuple[Any, Any]:
+def _numba_modules() -> tuple[Any, Any, Any]:
+    from numba.core import event, untyped_passes
     from numba.core import inline_closurecall as icc
-    from numba.core import untyped_passes
 
-    return icc, untyped_passes
+    return icc, untyped_passes, event
 
 
-def _numba_cuda_modules() -> tuple[Any, Any]:
+def _numba_cuda_modules() -> tuple[Any, Any, Any]:
+    # numba-cuda reports no compile events (its dispatcher's "numba:compile" is refused by its own
+    # event module): the memo lives per inlining pass there
     from numba.cuda.core import inline_closurecall as icc
     from numba.cuda.core import untyped_passes
 
-    return icc, untyped_passes
+    return icc, untyped_passes, None
 
 
 def apply() -> bool:
