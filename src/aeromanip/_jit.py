@@ -122,10 +122,10 @@ def python_of(f: F) -> F:
 log = logging.getLogger("aeromanip.jit")
 
 # What the notice promises, s: a cold `aeromanip run grab` or `reproduce` on the project's 2-core
-# machine: bench/bench_coldstart.py measured 90 s of CPU for `run grab` (2026-12-22, load 1.3-1.8),
-# a fresh clone's first `reproduce` run 137 s of wall time with the test suite on the other core.
-# A rough figure: a faster machine takes less, a loaded one more.
-COLD_COMPILE_S = 90
+# machine: bench/bench_coldstart.py measured a median of 50 s of CPU for `run grab` (2026-12-22,
+# load 1.0-1.1; 95 s before aeromanip._fast_inline). A rough figure: a faster machine takes less,
+# a loaded one more.
+COLD_COMPILE_S = 50
 
 
 def is_compiled_or_cached(dispatcher) -> bool:
