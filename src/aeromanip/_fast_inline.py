@@ -29,8 +29,9 @@ to numba's function-uid counters; ``bench/bench_coldstart.py`` compares metrics 
 against a tree without it). A memo hit hands numba a shallow copy with a fresh function
 identity and sets the caller's flags as a rebuild would (a review found both: without the
 first, two calls of a kernel in one ``prange`` body failed to compile), and the memo is keyed
-on the caller's flags that shape the untyped IR. Measured: a cold ``run grab`` 87 -> 41 s of
-CPU, numba-cuda's PTX of the whole loop 250 -> 90 s of wall time.
+on the caller's flags that shape the untyped IR. Measured (2-core machine): a cold ``aeromanip
+run grab`` 95 -> 50 s of CPU (``bench/bench_coldstart.py``, side by side with the tree before),
+numba-cuda's PTX of the whole loop 156 -> 90 s of wall time.
 
 It touches numba internals, so it checks their shape first and does nothing (a slower cold
 compile, the same results) where they differ. ``AEROMANIP_FAST_INLINE=0`` turns it off.
