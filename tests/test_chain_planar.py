@@ -76,7 +76,8 @@ def test_planar_paper_terms_equal_the_general_path(n: int) -> None:
     rng = np.random.default_rng(100 + n)
     for trial in range(30):
         axis = trial % 3
-        ch = C.pack_chain(random_planar_chain(rng, n, axis)) if trial % 5 else random_paper(rng)[2]
+        ch = C.pack_chain(random_planar_chain(rng, n, axis), random_load_offset(rng, trial)) if trial % 5 else \
+            random_paper(rng)[2]
         n_ = int(ch[C.C_N])
         gen = general_packing(ch)
         assert C.chain_planar_axis(ch) >= 0 and C.chain_planar_axis(gen) == -1
@@ -102,8 +103,15 @@ def test_planar_paper_terms_equal_the_general_path(n: int) -> None:
         close(out[0][0], kin_ref[: C.kin_size(n_)])
 
 
+def random_load_offset(rng, trial: int):
+    """Every other trial a load held off the end effector (tip frame, any direction, the joint
+    axis included): the load point of the chain's header (model/chain.py ``C_LOAD_POINT``)."""
+    return tuple(rng.normal(0.0, 0.05, 3)) if trial % 2 else (0.0, 0.0, 0.0)
+
+
 def _random_case(rng, n, axis, trial):
-    ch = C.pack_chain(random_planar_chain(rng, n, axis)) if trial % 5 else random_paper(rng)[2]
+    ch = C.pack_chain(random_planar_chain(rng, n, axis), random_load_offset(rng, trial)) if trial % 5 else \
+        random_paper(rng)[2]
     n_ = int(ch[C.C_N])
     th, thd = rng.uniform(-np.pi, np.pi, n_), rng.normal(0.0, 2.0, n_)
     w, gb = tuple(rng.normal(size=3)), tuple(rng.normal(0.0, 5.0, 3))

@@ -196,7 +196,7 @@ class Simulator:
         self._seed = self._cfg.simulation.seed if seed is None else _seed(seed)
         self._memo: dict = {}
         spec = vehicle_spec(self._cfg)
-        self._chain = pack_chain(spec.arm)
+        self._chain = pack_chain(spec.arm, self._cfg.load.offset)
         self._body_inertia = np.array(spec.body_inertia, dtype=float)
         if self._kind == "numba":
             c = controller

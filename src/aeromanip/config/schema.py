@@ -142,7 +142,10 @@ class Arm:
 
 @dataclass(frozen=True)
 class Load:
-    mass: float = _f("kg", "point mass of the object, at the end effector once grasped", "nonnegative")
+    mass: float = _f("kg", "point mass of the object, held at the end effector plus offset once grasped",
+                     "nonnegative")
+    offset: Vec3 = _f("m", "the object's CoM relative to the end effector while held, in the tip link's frame",
+                      length=3)
     attached: bool = _f("-", "whether the load is carried from the start")
 
 
@@ -235,8 +238,19 @@ class AdaptiveGains:
                            "at the start pose (Gamma = this / m_ref)", "positive")
     gamma_link: float = _f("kg^2 m^2 s^2", "adaptation gain of each link's first-moment error, per unit of the "
                            "arm's inertia at the start pose (Gamma = this / m_ref)", "positive")
+    gamma_load_moment: float = _f("kg^2 m^2 s^2", "adaptation gain of the carried load's first moment about the "
+                                  "end effector (mass times CoM offset), per unit of the arm's inertia at the "
+                                  "start pose (Gamma = this / m_ref)", "positive")
     load_mass_max: float = _f("kg", "projection: the load mass estimate stays in [0, this]", "positive", max=100.0,
                               why="a multirotor's payload")
+    load_offset_max: float = _f("m", "projection: the load's CoM offset estimate stays within this distance of "
+                                "the end effector", "nonnegative", max=1.0, why="an object held in a gripper")
+    thrust_rate: float = _f("1/s", "rate at which the vertical force balance corrects the mass estimates (the body "
+                            "while the gripper is open, the load while closed; Eq. A8); 0: off", "nonnegative",
+                            max=100.0, why="far above the filter's bandwidth the force balance is noise")
+    thrust_filter: float = _f("s", "time constant of each of the two stages of the force balance's low-pass "
+                              "filter H (Eq. A7)", "positive")
+    body_mass_error_max: float = _f("kg", "projection: |the body mass error estimate| <= this", "nonnegative")
     link_moment_max: float = _f("kg m", "projection: |each link's first-moment error estimate| <= this",
                                 "nonnegative", max=100.0, why="an arm link's first moment")
 

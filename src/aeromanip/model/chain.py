@@ -10,7 +10,8 @@ One evaluation at a state:
    ``KIN_HEADER`` / ``KIN_LINK``): per link the rotation ``R_k`` (link frame -> body axes), the
    joint origin ``o_k`` and axis ``a_k`` (body axes, relative to O_h), ``t_k = o_k x a_k``, the
    CoM ``p_k``, the link's spatial inertia about O_h in body axes ``(m, h = m c, J)`` (the load,
-   a point mass at the end effector, belongs to the tip link), and the same for the subtree
+   a point mass at the packed ``load_point`` of the tip link: the end effector plus ``load.offset``,
+   belongs to the tip link), and the same for the subtree
    ``S_k`` = links ``k .. n-1``; the end effector ``p_ee``. One sin/cos per joint.
 2. The others read ``kin``: the paper model's ``m_arm``, ``zeta``, ``J_tot - J_h``, ``tau_arm``
    (Eq. 8-12, corrected), ``dJ_tot/dtheta_j`` and ``J_dot omega`` (general-core.md's subtree
@@ -66,6 +67,7 @@ CHAIN_HEADER = (
     ("pivot", 3, "m", "root frame origin in body axes (axes parallel to the body's)"),
     ("tip_link", 1, "-", "index of the link carrying the end effector (-1: no arm)"),
     ("tip_offset", 3, "m", "end effector in the tip link's frame"),
+    ("load_point", 3, "m", "the carried load's point mass in the tip link's frame (tip_offset + load.offset)"),
 )
 CHAIN_JOINT = (  # repeated MAX_JOINTS times with stride CHAIN_STRIDE, joint k at CHAIN_HEAD + k * CHAIN_STRIDE
     ("origin_xyz", 3, "m", "joint frame origin in the parent frame"),
@@ -130,6 +132,7 @@ C_N = _CH["n_joints"]
 C_PIVOT = _CH["pivot"]
 C_TIP = _CH["tip_link"]
 C_TIP_OFFSET = _CH["tip_offset"]
+C_LOAD_POINT = _CH["load_point"]
 CJ_XYZ = _CJ["origin_xyz"]
 CJ_ROT = _CJ["origin_rot"]
 CJ_AXIS = _CJ["axis"]
@@ -183,8 +186,10 @@ def floating_size(n: int) -> tuple[int, int]:
 # ------------------------------------------------------------------ packing (Python edge)
 
 
-def pack_chain(arm: ArmSpec | None) -> np.ndarray:
-    """The packed block (length ``CHAIN_SIZE``) of ``arm``; ``None``: no arm (``n_joints = 0``)."""
+def pack_chain(arm: ArmSpec | None, load_offset=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The packed block (length ``CHAIN_SIZE``) of ``arm``; ``None``: no arm (``n_joints = 0``).
+    ``load_offset`` (m, the tip link's frame): where the carried load's point mass sits relative to
+    the end effector (``load.offset``)."""
     out = np.zeros(CHAIN_SIZE)
     if arm is None or arm.n_joints == 0:
         out[C_TIP] = -1.0
@@ -198,6 +203,9 @@ def pack_chain(arm: ArmSpec | None) -> np.ndarray:
     out[C_PIVOT : C_PIVOT + 3] = arm.pivot
     out[C_TIP] = arm.tip_link
     out[C_TIP_OFFSET : C_TIP_OFFSET + 3] = arm.tip_offset
+    # added in float64 here, so a zero offset packs the end effector itself bit for bit
+    tip_offset = np.asarray(arm.tip_offset, dtype=float)
+    out[C_LOAD_POINT : C_LOAD_POINT + 3] = tip_offset + np.asarray(load_offset, dtype=float)
     for k, j in enumerate(arm.joints):
         b = CHAIN_HEAD + k * CHAIN_STRIDE
         ax = np.asarray(j.axis, dtype=float)
@@ -434,7 +442,7 @@ def _store_link(kin: np.ndarray, k: int, R: Mat3, o: Vec3, a: Vec3, t: Vec3, p: 
 @block
 def chain_fk(chain: np.ndarray, th, m_load: float, kin: np.ndarray) -> None:
     """Fill ``kin`` (length ``>= kin_size(n)``) at joint angles ``th`` (rad, length ``>= n``) with
-    ``m_load`` (kg) carried at the end effector. See the module doc and ``KIN_LINK``."""
+    ``m_load`` (kg) carried at the tip link's ``load_point``. See the module doc and ``KIN_LINK``."""
     n = int(chain[C_N])
     tip = int(chain[C_TIP])
     kin[K_N] = n
@@ -447,9 +455,10 @@ def chain_fk(chain: np.ndarray, th, m_load: float, kin: np.ndarray) -> None:
         p, m, h, J = _link_inertia(chain, k, R, o)
         if k == tip:
             pee = add(o, matvec(R, vec3(chain, C_TIP_OFFSET)))
+            pl = add(o, matvec(R, vec3(chain, C_LOAD_POINT)))
             m += m_load
-            h = add(h, scale(pee, m_load))
-            J = _sym_add(J, point_inertia(m_load, pee))
+            h = add(h, scale(pl, m_load))
+            J = _sym_add(J, point_inertia(m_load, pl))
         _store_link(kin, k, R, o, a, cross(o, a), p, m, h, J)
     _store3(kin, K_PEE, pee)
     # subtree composites, tip to root
@@ -809,12 +818,12 @@ def planar_plant_terms_at(
     jz = 0.0
     for k in range(n):
         sg, o, phi, c, s, p, m, h, J = _planar_link(chain, c0, k, o, cp, sp, phi, th[ith + k])
-        if k == tip and m_load != 0.0:  # the load: a point mass at the end effector
-            tl = vec3(chain, c0 + C_TIP_OFFSET)
-            pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+        if k == tip and m_load != 0.0:  # the load: a point mass at its point of the tip link
+            tl = vec3(chain, c0 + C_LOAD_POINT)
+            pl = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
             m += m_load
-            h = add(h, scale(pee, m_load))
-            J = _sym_add(J, point_inertia(m_load, pee))
+            h = add(h, scale(pl, m_load))
+            J = _sym_add(J, point_inertia(m_load, pl))
         ty = sg * o[2]
         tz = -sg * o[1]
         cp = c
@@ -939,10 +948,10 @@ def chain_planar_inertia(chain: np.ndarray, th, thd, m_load: float) -> tuple[Mat
     for k in range(n):
         sg, o, phi, c, s, p, m, h, J = _planar_link(chain, 0, k, o, cp, sp, phi, th[k])
         if k == tip and m_load != 0.0:
-            tl = vec3(chain, C_TIP_OFFSET)
-            pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
-            h = add(h, scale(pee, m_load))
-            J = _sym_add(J, point_inertia(m_load, pee))
+            tl = vec3(chain, C_LOAD_POINT)
+            pl = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+            h = add(h, scale(pl, m_load))
+            J = _sym_add(J, point_inertia(m_load, pl))
         cp = c
         sp = s
         qd = thd[k]
@@ -1030,9 +1039,10 @@ def chain_paper_terms(
         p, m, h, J = _link_inertia(chain, k, R, o)
         if k == tip:
             pee = add(o, matvec(R, vec3(chain, C_TIP_OFFSET)))
+            pl = add(o, matvec(R, vec3(chain, C_LOAD_POINT)))
             m += m_load
-            h = add(h, scale(pee, m_load))
-            J = _sym_add(J, point_inertia(m_load, pee))
+            h = add(h, scale(pl, m_load))
+            J = _sym_add(J, point_inertia(m_load, pl))
         t = cross(o, a)
         _store_link(kin, k, R, o, a, t, p, m, h, J)
         # RNEA forward (as _rnea, base at rest): f_k = I_k A_k + V_k x* I_k V_k

@@ -50,7 +50,7 @@ def params_of_spec(v: VehicleSpec, cfg: Config, load_attached: bool | None = Non
     pinv = np.zeros((L.MAX_ROTORS, 6))
     pinv[:n] = wrench_pinv(B)
     par[L.P_ALLOC_PINV : L.P_ALLOC_PINV + 6 * L.MAX_ROTORS] = pinv.ravel()
-    par[L.P_CHAIN : L.P_CHAIN + CHAIN_SIZE] = pack_chain(v.arm)
+    par[L.P_CHAIN : L.P_CHAIN + CHAIN_SIZE] = pack_chain(v.arm, cfg.load.offset)
     return par
 
 

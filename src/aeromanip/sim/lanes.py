@@ -34,10 +34,10 @@ from numba import njit, prange
 from aeromanip._jit import block, kernel
 from aeromanip.layout import Field, Layout
 from aeromanip.model.chain import (
+    C_LOAD_POINT,
     C_N,
     C_PIVOT,
     C_TIP,
-    C_TIP_OFFSET,
     CHAIN_HEAD,
     CHAIN_SIZE,
     CHAIN_STRIDE,
@@ -209,16 +209,16 @@ def _lane_link(ws: np.ndarray, k: int, lane: int, o, cp: float, sp: float):
 
 @kernel
 def _lane_with_load(ws: np.ndarray, k: int, lane: int, o, c: float, s: float, m: float, h, J):
-    """The load as a point mass at the end effector of the tip link (chain._planar_plant_terms),
+    """The load as a point mass at the tip link's ``load_point`` (chain._planar_plant_terms),
     selected per lane: the link's ``(m, h, J)`` unchanged unless ``k`` is the tip and a load is carried."""
     m_load = ws[OP + P_M_LOAD * LANES + lane]
     tip = ws[_PC + C_TIP * LANES + lane]
-    tl = (ws[_PC + C_TIP_OFFSET * LANES + lane], ws[_PC + (C_TIP_OFFSET + 1) * LANES + lane],
-          ws[_PC + (C_TIP_OFFSET + 2) * LANES + lane])
-    pee = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
+    tl = (ws[_PC + C_LOAD_POINT * LANES + lane], ws[_PC + (C_LOAD_POINT + 1) * LANES + lane],
+          ws[_PC + (C_LOAD_POINT + 2) * LANES + lane])
+    pl = (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
     m2 = m + m_load
-    h2 = add(h, scale(pee, m_load))
-    J2 = _sym_add(J, point_inertia(m_load, pee))
+    h2 = add(h, scale(pl, m_load))
+    J2 = _sym_add(J, point_inertia(m_load, pl))
     on = int(tip) == k and m_load != 0.0
     if on:
         return m2, h2, J2
