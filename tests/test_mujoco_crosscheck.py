@@ -15,6 +15,7 @@ Run with ``-s`` to see the measured numbers.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import numpy as np
@@ -633,3 +634,38 @@ def test_every_vehicle_open_loop_converges_at_the_rk4_rate(name):
     for dt in DTS:
         for k in keys:
             assert gaps[dt][k] < min(own[dt][0][k], own[dt][1][k]) or gaps[dt][k] < 3.0 * floor[k], (dt, k)
+
+
+OFFSET_LOAD = ("load.offset=[0.015, 0.03, -0.02]", "load.mass=0.4")
+
+
+@pytest.mark.parametrize("vehicle", ["paper", "hexa-3dof"])
+def test_a_load_held_off_the_end_effector_matches_mujoco(vehicle):
+    """A load whose CoM sits ``load.offset`` from the end effector (tip link's frame): MuJoCo's
+    body placed at that point (mujoco/vehicle_model.py) and our point mass at the chain's load
+    point (model/chain.py ``C_LOAD_POINT``) give the same derivative at 200 random states to
+    1e-10 relative; the offset moves the derivative far above that (so the test sees it)."""
+    from aeromanip.vehicle.catalog import load_vehicle_config
+
+    over = [*OFFSET_LOAD, "rotors.time_constant=0.02"]
+    cfg = load_config(overrides=over) if vehicle == "paper" else load_vehicle_config(vehicle, overrides=over)
+    pl = MujocoPlant(cfg, load_attached=True)
+    centred = MujocoPlant(dataclasses.replace(cfg, load=dataclasses.replace(cfg.load, offset=(0.0, 0.0, 0.0))),
+                          load_attached=True)
+    par = pl.par
+    rng = np.random.default_rng(29)
+    ws = np.zeros(WS_FULL)
+    dx = np.zeros(pl.nx)
+    worst = dict.fromkeys(("v_dot", "omega_dot", "theta_ddot", "f_dot"), 0.0)
+    moved = 0.0
+    for _ in range(200):
+        x = C.random_state(rng, par)
+        f, tau, dist = C.random_inputs(rng, par)
+        dx_mj = pl.accelerations(x, f, tau, dist)
+        full_derivative(x, f, tau, dist, par, dx, ws)
+        for k, v in C.block_errors(dx_mj, dx, pl.n_joints).items():
+            worst[k] = max(worst[k], v)
+        moved = max(moved, np.abs(centred.accelerations(x, f, tau, dist) - dx_mj).max())
+    print(f"\n(e) {vehicle} with an offset load: max relative error {fmt(worst)}; the offset moves it by {moved:.2e}")
+    assert max(worst.values()) < 1e-10
+    assert moved > 1e-3

@@ -194,17 +194,25 @@ def test_mass_matrix_and_rhs_match_assemble(overrides, attached):
     assert worst_r < 1e-12
 
 
-def test_grasp_weld_carries_the_object_like_the_rigid_load():
+@pytest.mark.parametrize("offset", [(0.0, 0.0, 0.0), (0.015, 0.03, -0.02)])
+def test_grasp_weld_carries_the_object_like_the_rigid_load(offset):
     """The object floats (gravity compensated) until grasp(); then it is moved onto the
-    gripper, the weld activates and the vehicle carries it: accelerations and a 1 s run agree
-    with our full plant carrying the load as a point mass, to the weld's softness (impedance
+    gripper, its CoM ``load.offset`` from the gripper in the gripper's axes, the weld activates
+    and the vehicle carries it: accelerations and a 1 s run agree with our full plant carrying
+    the load as a point mass at the chain's load point, to the weld's softness (impedance
     0.9999: ~1e-4 relative)."""
-    cfg = load_config(overrides=["rotors.time_constant=0"])
+    cfg = load_config(overrides=["rotors.time_constant=0", f"load.offset={list(offset)}"])
     pl = MujocoPlant(cfg)
+
+    def held_at() -> np.ndarray:  # where the weld holds the object's CoM
+        g = pl.data.site_xmat[pl.model.site("gripper").id].reshape(3, 3)
+        return pl.gripper_position() + g @ np.asarray(offset)
+
     x = initial_state(pl.cfg, pl.par)
     pl.set_state(x)
     mujoco.mj_forward(pl.model, pl.data)
-    np.testing.assert_allclose(pl.object_position(), pl.gripper_position(), atol=1e-12)
+    # waiting: its grasp point at the end effector, its CoM the offset from there (world axes)
+    np.testing.assert_allclose(pl.object_position(), pl.gripper_position() + np.asarray(offset), atol=1e-12)
     p_obj = pl.object_position()
     f = x[L.x_rotor(2) :].copy()
     pl.step(f, np.array([0.5, 0.2]), None, 200)  # the arm moves away; the object stays
@@ -213,7 +221,7 @@ def test_grasp_weld_carries_the_object_like_the_rigid_load():
     assert pl.par[L.P_M_LOAD] == 0.0
     pl.grasp()
     assert pl.grasped and pl.par[L.P_M_LOAD] == cfg.load.mass
-    np.testing.assert_allclose(pl.object_position(), pl.gripper_position(), atol=1e-12)
+    np.testing.assert_allclose(pl.object_position(), held_at(), atol=1e-12)
     xs = pl.get_state()
     par = pl.par.copy()
     tau = np.array([1.5, -0.5])
@@ -230,7 +238,7 @@ def test_grasp_weld_carries_the_object_like_the_rigid_load():
         pl.step(f, tj, None)
         rk4_step(PLANT_FULL, xo, f, tj, np.zeros(9), par, pl.dt, kbuf)
     xm = pl.get_state()
-    assert np.linalg.norm(pl.object_position() - pl.gripper_position()) < 1e-5
+    assert np.linalg.norm(pl.object_position() - held_at()) < 1e-5
     assert np.linalg.norm(xm[:3] - xo[:3]) < 1e-4
     assert np.max(np.abs(xm[L.X_TH : L.X_TH + 2] - xo[L.X_TH : L.X_TH + 2])) < 1e-3
     pl.release()

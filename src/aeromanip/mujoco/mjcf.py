@@ -19,17 +19,21 @@ The model, from the same numbers as our parameter vector (:func:`build_params`):
   is the arm along +y_b and the hinge rotation is our ``R_x(a)`` (``u(a) = [0, cos a, sin a]``).
   Each link's CoM is at ``lc`` along its y axis with the principal inertia ``Jc = [jx, jy, jz]``
   in link axes (``diaginertia``).
-* ``gripper``: a site at the end effector (``l2`` along link 2). With ``load_attached`` the load is
-  a joint-less child body of link 2 at the gripper, a point mass (zero inertia; MuJoCo accepts
-  that for a body without degrees of freedom, it only adds to link 2's composite inertia).
+* ``gripper``: a site at the end effector (``l2`` along link 2); ``load_point``: a site at the
+  gripper plus ``load.offset``, where a held load's CoM rides. With ``load_attached`` the load is
+  a joint-less child body of link 2 there, a point mass (zero inertia; MuJoCo accepts that for a
+  body without degrees of freedom, it only adds to link 2's composite inertia).
 * ``rotor<i>``: a site at each rotor position; a ``general`` actuator per rotor with site
   transmission and gear ``[0, 0, 1, 0, 0, s_i c]`` applies the thrust along the site (= body) z
   axis at the rotor and the yaw reaction ``s_i c f_i``. With a rotor lag the actuator has filter
   dynamics ``act_dot = (clip(ctrl) - act) / T``, exactly our rotor state; without, the force is
   the clipped control. ``joint1``/``joint2`` are motors with ``ctrlrange`` = the torque limits.
 * ``object`` (only when the load is not attached and has mass): a free body of mass ``m_load``
-  (tiny isotropic inertia) floating under gravity compensation until the grasp, and a site weld
-  ``grasp`` between ``gripper`` and the object's site, inactive by default.
+  (tiny isotropic inertia) floating under gravity compensation until the grasp (its CoM
+  ``load.offset`` from ``object_pos``, world axes), and a site weld ``grasp`` between
+  ``load_point`` and the object's CoM, inactive by default. The weld holds the CoM, not the
+  grasp point: a tiny inertia makes MuJoCo's rotational weld soft (its regularisation scales
+  with 1 / inertia), so the weld must not need to carry a torque about the object's CoM.
 
 Gravity from the config, RK4 at ``simulation.dt``, contacts disabled (all geoms are visual, with
 ``contype = conaffinity = 0``), no joint damping or armature on the arm.
@@ -201,12 +205,13 @@ def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, 
         '          <joint name="joint2" type="hinge" axis="1 0 0" pos="0 0 0"/>',
         f'          <inertial pos="0 {_v(l2.com)} 0" mass="{_v(l2.mass)}" diaginertia="{_v(l2.inertia)}"/>',
         f'          <site name="gripper" pos="0 {_v(l2.length)} 0" size="0.02"/>',
+        f'          <site name="load_point" pos="{_v(np.add([0.0, l2.length, 0.0], cfg.load.offset))}" size="0.01"/>',
     ]
     if visual:
         lines.append(f'          <geom type="capsule" fromto="0 0 0 0 {_v(l2.length)} 0" size="0.012"{vis}/>')
     if load_attached and m_load > 0.0:
         lines += [
-            f'          <body name="load" pos="0 {_v(l2.length)} 0">',
+            f'          <body name="load" pos="{_v(np.add([0.0, l2.length, 0.0], cfg.load.offset))}">',
             f'            <inertial pos="0 0 0" mass="{_v(m_load)}" diaginertia="0 0 0"/>',
         ]
         if visual:
@@ -216,7 +221,7 @@ def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, 
     if with_object:
         p_obj = end_effector_world(cfg) if object_pos is None else np.asarray(object_pos, dtype=float)
         lines += [
-            f'    <body name="object" pos="{_v(p_obj)}" gravcomp="1">',
+            f'    <body name="object" pos="{_v(np.add(p_obj, cfg.load.offset))}" gravcomp="1">',
             '      <freejoint name="object_free"/>',
             f'      <inertial pos="0 0 0" mass="{_v(m_load)}" diaginertia="{_v([OBJECT_INERTIA] * 3)}"/>',
             '      <site name="object_site" pos="0 0 0" size="0.02"/>',
@@ -228,7 +233,7 @@ def mjcf_from_config(cfg: Config, load_attached: bool = False, object_pos=None, 
     if with_object:
         lines += [
             "  <equality>",
-            f'    <weld name="grasp" site1="gripper" site2="object_site" active="false" '
+            f'    <weld name="grasp" site1="load_point" site2="object_site" active="false" '
             f'solref="{_v(GRASP_SOLREF)}" solimp="{_v(GRASP_SOLIMP)}"/>',
             "  </equality>",
         ]

@@ -26,8 +26,8 @@ where our plant evaluates it per RK4 stage):
 * external force (world) and torque (body): ``qfrc_applied`` on the free joint, whose
   translational generalised force is a world force at O_h and whose rotational one a body-axes
   torque, so both are held in the frames our plant holds them in.
-* the load: with ``load_attached`` a point mass at the gripper; otherwise (load with mass, arm
-  present) a free object welded to the gripper at the grasp (:meth:`MujocoPlant.grasp`).
+* the load: with ``load_attached`` a point mass at the gripper plus ``load.offset``; otherwise
+  (load with mass, arm present) a free object welded there at the grasp (:meth:`MujocoPlant.grasp`).
 
 Joint damping, armature and contacts are off. For a comparison use the vehicle
 :attr:`MujocoPlant.vehicle` and the parameter vector :attr:`MujocoPlant.par` (built from it, with
@@ -52,7 +52,7 @@ from aeromanip.vehicle.build import vehicle_spec
 class MujocoPlant:
     """The vehicle of ``cfg`` simulated by MuJoCo (module doc).
 
-    ``load_attached``: the load rides at the gripper from the start (a rigid point mass);
+    ``load_attached``: the load rides at the gripper (plus ``load.offset``) from the start (a rigid point mass);
     otherwise, when the vehicle has an arm and the load has mass, a free ``object`` body waits to
     be grasped (:meth:`grasp`). ``object_pos``: its world position (default: the end effector at
     ``cfg.initial``). ``visual``: add the rendering geoms (no mass, no collisions)."""
@@ -79,6 +79,7 @@ class MujocoPlant:
             object_pos=p_obj,
             pose=pose,
             visual=visual,
+            load_offset=self.cfg.load.offset,
         )
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -107,6 +108,7 @@ class MujocoPlant:
         self._f_max = np.array([r.thrust_max for r in v.rotors], dtype=float)
         self._f_last = np.zeros(self.n_rotors)  # clipped last command (the thrust state without lag)
         self._gripper = m.site("gripper").id if v.arm is not None else -1
+        self._load_point = m.site("load_point").id if v.arm is not None else -1
         self.has_object = with_object
         self.grasped = False
         if self.has_object:
@@ -242,23 +244,25 @@ class MujocoPlant:
         return self.data.site_xpos[self._gripper].copy()
 
     def _snap_object(self) -> None:
-        """Put the object at the gripper's pose with the gripper's velocity (weld satisfied)."""
+        """Put the object where the weld holds it: its CoM on the tip link's ``load_point`` (the
+        gripper plus ``load.offset``, gripper axes), in that site's orientation, with its velocity
+        (weld satisfied)."""
         m, d = self.model, self.data
         d.qvel[self._obj_v0 : self._obj_v0 + 6] = 0.0
         mujoco.mj_forward(m, d)
         quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, d.site_xmat[self._gripper])
+        mujoco.mju_mat2Quat(quat, d.site_xmat[self._load_point])
         vel = np.empty(6)  # [angular, linear], world axes
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._gripper, vel, 0)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._load_point, vel, 0)
         o, v = self._obj_q0, self._obj_v0
-        d.qpos[o : o + 3] = d.site_xpos[self._gripper]
+        d.qpos[o : o + 3] = d.site_xpos[self._load_point]
         d.qpos[o + 3 : o + 7] = quat
         d.qvel[v : v + 3] = vel[3:6]
-        d.qvel[v + 3 : v + 6] = d.site_xmat[self._gripper].reshape(3, 3).T @ vel[0:3]
+        d.qvel[v + 3 : v + 6] = d.site_xmat[self._load_point].reshape(3, 3).T @ vel[0:3]
         mujoco.mj_forward(m, d)
 
     def object_position(self) -> np.ndarray:
-        """World position of the object to grasp."""
+        """World position of the object's CoM (its grasp point plus ``load.offset``, object axes)."""
         if not self.has_object:
             raise RuntimeError("this model has no object (load attached, load mass 0, or no arm)")
         return self.data.xpos[self._obj_body].copy()

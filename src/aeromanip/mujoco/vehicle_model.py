@@ -13,8 +13,10 @@ same bodies, built from the vehicle description alone (no number of our compiled
   mass, CoM and full inertia tensor (link-frame axes) as its inertial. ``theta = 0`` is MuJoCo's
   ``qpos0``, so its hinge angle is our ``theta_k``. No position limits (our plant has none: the
   joint limits are the controller's and the inverse kinematics').
-* ``gripper``: a site at the end effector; with ``load_mass > 0`` the load is a point-mass child
-  body there (no degrees of freedom, so zero inertia is accepted).
+* ``gripper``: a site at the end effector; ``load_point``: a site at the end effector plus
+  ``load_offset`` (tip link's frame), where a held load's CoM rides; with ``load_mass > 0`` the
+  load is a point-mass child body of the tip link there (no degrees of freedom, so zero inertia
+  is accepted).
 * ``rotor<i>``: a site at each rotor with its z axis along the thrust direction; a ``general``
   actuator with gear ``[0, 0, |d_i|, 0, 0, s_i c |d_i|]`` in the site frame applies ``f_i d_i`` at the rotor
   and the reaction torque ``s_i c f_i d_i`` (general-core.md's wrench column), ``ctrlrange`` the
@@ -23,8 +25,12 @@ same bodies, built from the vehicle description alone (no number of our compiled
   state, as our rotor state is). ``tau<k>``: a motor per joint, ``ctrlrange`` the torque limit.
 * ``object`` (only with ``object_mass > 0``): a free body of that mass (tiny isotropic inertia
   :data:`OBJECT_INERTIA`) floating under gravity compensation at ``object_pos`` until the grasp,
-  and a site weld ``grasp`` between ``gripper`` and the object's site, inactive until the plant
-  activates it (:meth:`aeromanip.mujoco.plant.MujocoPlant.grasp`).
+  its CoM ``load_offset`` from ``object_pos`` (world axes), and a site weld ``grasp`` between
+  ``load_point`` and the object's CoM, inactive until the plant activates it
+  (:meth:`aeromanip.mujoco.plant.MujocoPlant.grasp`). The weld holds the CoM rather than the
+  grasp point because MuJoCo's regularisation makes a rotational weld on a tiny inertia soft
+  (it scales with 1 / inertia): at the CoM, a point mass needs no torque from it (measured: a
+  weld at the grasp point, 3 cm from the CoM, moved the body's acceleration by 0.2 m/s^2).
 * ``visual``: massless, collision-free geoms for rendering only (body box, rotor arms and discs
   along the thrust directions, link capsules from joint to joint, load and object spheres); with
   ``inertiafromgeom`` off they change no mass property.
@@ -114,7 +120,7 @@ def _add_link(parent, joint: JointSpec, k: int):
     return body
 
 
-def _add_arm(body, arm: ArmSpec, load_mass: float, visual: bool) -> None:
+def _add_arm(body, arm: ArmSpec, load_mass: float, visual: bool, load_offset=(0.0, 0.0, 0.0)) -> None:
     import mujoco
 
     parent = body.add_body(name="arm_root", pos=list(arm.pivot))
@@ -124,6 +130,8 @@ def _add_arm(body, arm: ArmSpec, load_mass: float, visual: bool) -> None:
         links.append(parent)
     tip = links[arm.tip_link]
     tip.add_site(name="gripper", pos=list(arm.tip_offset), size=[0.02, 0, 0])
+    point = [float(a) + float(b) for a, b in zip(arm.tip_offset, load_offset, strict=True)]
+    tip.add_site(name="load_point", pos=point, size=[0.01, 0, 0])
     if visual:
         for k, link in enumerate(links):
             # a capsule from the joint to the next joint (or the end effector); a short link is a ball
@@ -138,7 +146,7 @@ def _add_arm(body, arm: ArmSpec, load_mass: float, visual: bool) -> None:
                 _vis(link, type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=list(arm.joints[k].com), size=[0.02, 0, 0],
                      rgba=[0.75, 0.75, 0.8, 1])
     if load_mass > 0.0:
-        load = tip.add_body(name="load", pos=list(arm.tip_offset))
+        load = tip.add_body(name="load", pos=point)
         load.explicitinertial = True
         load.mass = float(load_mass)
         load.ipos = [0.0, 0.0, 0.0]
@@ -147,11 +155,14 @@ def _add_arm(body, arm: ArmSpec, load_mass: float, visual: bool) -> None:
             _vis(load, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0], rgba=[0.9, 0.5, 0.1, 1])
 
 
-def _add_object(spec, mass: float, pos, visual: bool) -> None:
-    """The free object to grasp (module doc) and the inactive weld ``grasp`` to the gripper."""
+def _add_object(spec, mass: float, pos, visual: bool, load_offset=(0.0, 0.0, 0.0)) -> None:
+    """The free object to grasp (module doc) and the inactive weld ``grasp`` to the tip link's
+    ``load_point``: its grasp point at ``pos``, its CoM (the body's origin, site ``object_site``)
+    ``load_offset`` from it, world axes until grasped."""
     import mujoco
 
-    obj = spec.worldbody.add_body(name="object", pos=[float(v) for v in pos])
+    obj = spec.worldbody.add_body(name="object", pos=[float(p) + float(o) for p, o in zip(pos, load_offset,
+                                                                                          strict=True)])
     obj.gravcomp = 1.0
     obj.add_freejoint(name="object_free")
     obj.explicitinertial = True
@@ -162,7 +173,7 @@ def _add_object(spec, mass: float, pos, visual: bool) -> None:
     if visual:
         _vis(obj, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0], rgba=[0.9, 0.5, 0.1, 1])
     spec.add_equality(
-        name="grasp", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE, name1="gripper",
+        name="grasp", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE, name1="load_point",
         name2="object_site", active=False, solref=list(GRASP_SOLREF), solimp=list(GRASP_SOLIMP),
     )
 
@@ -193,12 +204,14 @@ def build_spec(
     object_pos=None,
     pose=None,
     visual: bool = False,
+    load_offset=(0.0, 0.0, 0.0),
 ):
     """The ``mujoco.MjSpec`` of ``vehicle`` (module doc).
 
     ``load_mass`` (kg): a load riding at the gripper; ``object_mass`` (kg) with ``object_pos``
-    (world, m): a free object to grasp; ``pose``: ``(p, q)`` of the body at ``qpos0`` (default
-    the origin, level); ``visual``: add the rendering geoms."""
+    (world, m): a free object to grasp (its CoM there); ``pose``: ``(p, q)`` of the body at ``qpos0``
+    (default the origin, level); ``visual``: add the rendering geoms; ``load_offset`` (m, the tip
+    link's frame): the load's CoM relative to the end effector (``load.offset``)."""
     import mujoco
 
     if (load_mass > 0.0 or object_mass > 0.0) and vehicle.arm is None:
@@ -225,9 +238,9 @@ def build_spec(
     if visual:
         _add_visual_body(body, vehicle)
     if vehicle.arm is not None:
-        _add_arm(body, vehicle.arm, load_mass, visual)
+        _add_arm(body, vehicle.arm, load_mass, visual, load_offset)
     if object_mass > 0.0:
-        _add_object(spec, object_mass, object_pos, visual)
+        _add_object(spec, object_mass, object_pos, visual, load_offset)
     for i, rotor in enumerate(vehicle.rotors):
         act = spec.add_actuator(name=f"thrust{i}", target=f"rotor{i}", trntype=mujoco.mjtTrn.mjTRN_SITE)
         # the site's z axis is d / |d|; the gear's |d| makes the force f d exactly as our wrench
