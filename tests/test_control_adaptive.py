@@ -78,6 +78,12 @@ def test_with_noise_and_no_excitation_the_estimates_do_not_drift_in_hover():
     early = links[(t >= 20.0) & (t < 40.0)].mean(axis=0)
     late = links[(t >= 40.0) & (t < 60.0)].mean(axis=0)
     assert np.all(np.abs(late - early) < 2e-4)
+    # the body's mass from the force balance (Eq. A7) under the same noise: bounded near the truth
+    b = tr["body_mass_estimate"]
+    print(f"\nhover body mass estimate: max |error| {np.abs(b - 3.0).max():.2e} kg, "
+          f"drift {abs(b[t >= 40.0].mean() - b[(t >= 20.0) & (t < 40.0)].mean()):.2e} kg")
+    assert np.abs(b - 3.0).max() < 0.01
+    assert abs(b[t >= 40.0].mean() - b[(t >= 20.0) & (t < 40.0)].mean()) < 2e-3
 
 
 def test_with_noise_the_load_estimate_does_not_drift_while_holding():
@@ -97,12 +103,14 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
     ``phase``: "load" (gripper closed on ``m_true`` kg, the estimate starting at 0) or "link"
     (gripper open, link 2's CoM at ``com2_true``); ``torque_limit`` (N m): both joints' limit in
     plant and model (None: the paper's 4 N m). Returns the times, V of Eq. A5 (with the true arm's
-    M), the estimates and the largest |torque| per joint."""
+    M), the estimates and the largest |torque| per joint; ``fixed_base.gravity_error`` is then the
+    relative error of the final estimated model's holding torque G(theta_d)."""
     lim = [] if torque_limit is None else [f"arm.torque_limit=[{torque_limit}, {torque_limit}]"]
     ccfg = load_config(overrides=lim)
     pcfg = load_config(overrides=[f"arm.link2.com={com2_true}"] + lim)
     cpar = build_cpar(ccfg, "backstepping-adaptive")
     cpar[C.C_DT_ATT] = dt_att
+    cpar[C.C_THRUST_GAIN] = 0.0  # no vehicle: Eq. A7's force balance has nothing to read
     mpar, par = build_params(ccfg), build_params(pcfg)
     par[P_M_LOAD] = m_true if phase == "load" else 0.0
     cst = make_controller_state()
@@ -133,8 +141,10 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
         chain_fk(chain, th, par[P_M_LOAD], kin)
         chain_mass_matrix(kin, M)
         sMs = s @ M.reshape(nj, nj) @ s  # the true arm's inertia
-        if phase == "load":
-            p_err = (cst[C.S_LOAD_EST] - m_true) ** 2 / cpar[C.C_GAMMA_LOAD]
+        if phase == "load":  # the true load sits at the end effector: its first moment about it is 0
+            h_hat = cst[C.S_LOAD_MOMENT_EST : C.S_LOAD_MOMENT_EST + 3]
+            p_err = (cst[C.S_LOAD_EST] - m_true) ** 2 / cpar[C.C_GAMMA_LOAD] + h_hat @ h_hat / cpar[
+                C.C_GAMMA_LOAD_MOMENT]
             est.append(cst[C.S_LOAD_EST])
         else:
             p_err = np.sum((cst[C.S_LINK_EST : C.S_LINK_EST + nj] - d_true) ** 2) / cpar[C.C_GAMMA_LINK]
@@ -156,6 +166,15 @@ def fixed_base(phase: str, com2_true: float, dt_att: float, substeps: int, m_tru
             th, thd = th + h / 6 * (thd + 2 * v1 + 2 * v2 + v3), thd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         x[X_TH : X_TH + nj] = th
         x[X_TH + nj : X_TH + 2 * nj] = thd
+
+    def gravity(ch, m_load):
+        chain_fk(ch, th_r, m_load, kin)
+        chain_bias(kin, np.zeros(nj), (0.0, 0.0, -g), fs, b)
+        return b.copy()
+
+    G_true = gravity(chain, par[P_M_LOAD])
+    G_hat = gravity(mpar[P_CHAIN : P_CHAIN + CHAIN_SIZE].copy(), mpar[P_M_LOAD])
+    fixed_base.gravity_error = float(np.linalg.norm(G_hat - G_true) / np.linalg.norm(G_true))
     return np.array(ts), np.array(V), np.array(est), tau_max
 
 
@@ -170,11 +189,20 @@ def test_the_lyapunov_function_is_non_increasing_along_a_noise_free_run(phase, c
     # Eq. A6 is continuous-time: the explicit Euler step of Eq. A4 and the torque held over an arm
     # period add O(dt) per-step increases, which must shrink with the period; on a grid of 0.1 s
     # (50 arm periods) V must fall strictly, and V must converge
-    ts, V, _, tau_max = fixed_base(phase, com2_true, dt_att=2e-3, substeps=8, torque_limit=torque_limit)
+    T = 12.0 if phase == "load" else 3.0
+    ts, V, est, tau_max = fixed_base(phase, com2_true, dt_att=2e-3, substeps=8, T=T, torque_limit=torque_limit)
     assert np.all(tau_max < (4.0 if torque_limit is None else torque_limit))  # no saturation
     grid = V[::50]
     assert np.all(np.diff(grid) < 0.0)
-    assert V[-1] < 1e-3 * V[0]
+    # s -> 0 and Y p~ -> 0: the estimated model holds the arm with the true torque
+    assert fixed_base.gravity_error < 1e-4
+    if phase == "link":  # two moments, two joints: identifiable at one pose, so p~ -> 0 and V -> 0
+        assert V[-1] < 1e-3 * V[0]
+    else:
+        # the load's mass and first moment (4 parameters) from two joint torques at one pose: the
+        # moment's vertical component (world) and the joint axis' are not seen, so V keeps a floor
+        # (measured 0.17 % of V(0)); the mass is seen (link 1 is not vertical): 0.5 kg
+        assert est[-1] == pytest.approx(0.5, rel=1e-3)
     _, V_fine, _, _ = fixed_base(phase, com2_true, dt_att=2e-4, substeps=2, torque_limit=torque_limit)
     assert np.diff(V_fine).max() < 0.2 * max(np.diff(V).max(), 1e-300)
 
@@ -212,7 +240,11 @@ def test_with_a_link_com_error_it_grasps_where_backstepping_does_not():
 
 def test_the_other_laws_log_no_estimate():
     tr = run("backstepping", scenario="hover", duration=1.0)
-    assert np.all(np.isnan(tr["load_mass_estimate"])) and np.all(np.isnan(tr["link_moment_estimate"]))
+    for k in ("load_mass_estimate", "link_moment_estimate", "load_offset_estimate", "body_mass_estimate"):
+        assert np.all(np.isnan(tr[k])), k
+    ta = run(scenario="hover", duration=1.0)
+    assert ta["load_offset_estimate"].shape == (ta["t"].size, 3) and np.all(ta["load_offset_estimate"] == 0.0)
+    assert ta["body_mass_estimate"].shape == ta["t"].shape and np.all(np.isfinite(ta["body_mass_estimate"]))
 
 
 def test_bad_adaptation_settings_are_refused_in_one_line():
@@ -221,6 +253,15 @@ def test_bad_adaptation_settings_are_refused_in_one_line():
     build_cpar(load_config(overrides=["control.arm.kp=200"]), "backstepping")  # only the adaptive law needs it
     with pytest.raises(ConfigError, match="control.adaptive.load_mass_max"):
         load_config(overrides=["control.adaptive.load_mass_max=-1"])
+    for bad, field in (("load.offset=[0.0, 0.03]", "load.offset"), ("load.offset=[0.0, nan, 0.0]", "load.offset"),
+                       ("control.adaptive.load_offset_max=-0.1", "control.adaptive.load_offset_max"),
+                       ("control.adaptive.thrust_filter=0", "control.adaptive.thrust_filter"),
+                       ("control.adaptive.thrust_rate=-1", "control.adaptive.thrust_rate"),
+                       ("control.adaptive.body_mass_error_max=-0.5", "control.adaptive.body_mass_error_max"),
+                       ("control.adaptive.gamma_load_moment=0", "control.adaptive.gamma_load_moment")):
+        with pytest.raises(ConfigError, match=field.replace(".", r"\.")) as e:
+            load_config(overrides=[bad])
+        assert "\n" not in str(e.value), bad
 
 
 def test_estimate_figure():
@@ -247,25 +288,123 @@ def test_every_shipped_arm_learns_an_unknown_load(vehicle):
     assert np.all(np.abs(m_hat / r.cfg.load.mass - 1.0) <= 0.05), (m_hat.min(), m_hat.max())
 
 
-@pytest.mark.parametrize("m_load", [0.1, 0.6])
-def test_pick_and_place_with_an_unknown_load(m_load):
+@pytest.mark.parametrize("m_load, offset", [(0.1, None), (0.6, None), (0.5, [0.0, 0.03, 0.02])])
+def test_pick_and_place_with_an_unknown_load(m_load, offset):
     """Issue 12's acceptance on ``pick-and-place`` (noise and wind on): with the load's mass hidden
     from the controller the estimate is within 5 % 3 s after the grasp and just before the
     release, the load is placed within 2 cm, and the estimate returns to zero once the gripper
     opens (the reset on the gripper's falling edge), so the vehicle does not fly on with a phantom
     load. From grasp + 3 s to the release, the carry and the swing to the place pose included, it
-    stays within 5 % (measured: at most 4.5 % for 0.6 kg, 1.5 % for 0.1 kg; the law on gravity
-    alone wandered by 11 % there, because it neglected the inertia error (M_hat - M) theta_dd,
-    which the Slotine-Li regressor holds)."""
+    stays within 5 % (measured: at most 2.7 % for 0.1 kg, 2.2 % for 0.6 kg, 1.0 % for 0.5 kg held
+    off the end effector; the law on gravity alone wandered by 11 % there, because it neglected
+    the inertia error (M_hat - M) theta_dd, which the Slotine-Li regressor holds)."""
     hidden = [f"load.mass={m_load}", "control.knows_load=false"]
-    tr = run(plant=hidden, ctrl=hidden, scenario="pick-and-place")
+    tr = run(plant=hidden + ([] if offset is None else [f"load.offset={offset}"]), ctrl=hidden,
+             scenario="pick-and-place")
     metrics = metrics_dict(tr.metrics, 0.001)
     t, m_hat = tr["t"], tr["load_mass_estimate"]
     tg = grasp_time(tr)
     released = tr["released"] != 0
     t_release = float(t[np.argmax(released)])
     carry = (t >= tg + 3.0) & (t < t_release)
+    print(f"\npick-and-place {m_load} kg offset {offset}: max error from grasp + 3 s to the release "
+          f"{np.abs(m_hat[carry] / m_load - 1.0).max():.2%}, place error {metrics['place_error_m']:.4f} m")
     assert np.all(np.abs(m_hat[carry] / m_load - 1.0) <= 0.05), (m_hat[carry].min(), m_hat[carry].max())
     assert metrics["load_mass_estimate_kg"] == pytest.approx(m_load, rel=0.05)
     assert metrics["placed"] and metrics["place_error_m"] <= 0.02
     assert np.all(m_hat[t > t_release + 0.05] == 0.0)
+
+
+def test_the_load_projection_is_the_metric_projection_onto_the_physical_loads():
+    """``project_load`` against the definition of a projection onto a closed convex set K in the
+    Gamma^-1 metric: P(x) in K, P(P(x)) = P(x), and the variational inequality
+    <x - P(x), z - P(x)>_Gamma^-1 <= 0 for every z in K, which is what keeps Eq. A5's
+    p~^T Gamma^-1 p~ from growing (the true load is in K)."""
+    from aeromanip.control.adaptive import project_load
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        gm, gh = 10.0 ** rng.uniform(-3, 1), 10.0 ** rng.uniform(-5, 0)
+        d_max, m_max = rng.uniform(0.0, 0.2), rng.uniform(0.1, 2.0)
+        x = np.r_[rng.uniform(-1.0, 3.0), rng.normal(0.0, 0.3, 3)]
+        p = np.array(project_load(*x, gm, gh, d_max, m_max))
+        assert -1e-15 <= p[0] <= m_max * (1 + 1e-15) and np.linalg.norm(p[1:]) <= d_max * p[0] * (1 + 1e-12) + 1e-15
+        np.testing.assert_allclose(project_load(*p, gm, gh, d_max, m_max), p, rtol=1e-12, atol=1e-15)
+        if x[0] >= 0 and x[0] <= m_max and np.linalg.norm(x[1:]) <= d_max * x[0]:
+            np.testing.assert_array_equal(p, x)  # inside: untouched
+        w = np.array([1.0 / gm, 1.0 / gh, 1.0 / gh, 1.0 / gh])
+        for _ in range(20):  # points of K, on its boundary included
+            m = rng.uniform(0.0, m_max) if rng.uniform() < 0.7 else m_max
+            u = rng.normal(size=3)
+            z = np.r_[m, u / np.linalg.norm(u) * d_max * m * min(1.0, rng.uniform(0.0, 1.3))]
+            assert np.sum(w * (x - p) * (z - p)) <= 1e-12 * np.sum(w * (x - p) ** 2) + 1e-15
+
+
+def test_an_unknown_load_off_the_end_effector_is_learned():
+    """Noise-free grab, 0.5 kg held 3 cm along link 2 beyond the end effector and 2 cm across it,
+    both unknown: the mass to 1 % and the offset along the link (tip frame y) to 2 mm within 6 s of
+    the grasp. At the hold pose the tip's z axis is near vertical, and a first moment along the
+    vertical exerts no torque on horizontal joint axes: that component is not identifiable there
+    (measured: it settles near 0.038 m whatever the truth), and the projection keeps it within
+    ``load_offset_max``; gravity at the pose is right all the same (the arm holds the object
+    still)."""
+    hidden = ["load.mass=0.5", "load.offset=[0.0, 0.03, 0.02]", "control.knows_load=false"]
+    tr = run(plant=NO_NOISE + hidden, ctrl=NO_NOISE + ["control.knows_load=false"])
+    t, m_hat, off = tr["t"], tr["load_mass_estimate"], tr["load_offset_estimate"]
+    tg = grasp_time(tr)
+    late = t >= tg + 6.0
+    assert np.all(np.abs(m_hat[late] / 0.5 - 1.0) < 0.01), (m_hat[late].min(), m_hat[late].max())
+    assert np.all(np.abs(off[late, 1] - 0.03) < 0.002), (off[late, 1].min(), off[late, 1].max())
+    assert np.all(off[late, 0] == 0.0)  # along the joint axes: no torque and no inertia coupling in a planar arm
+    assert np.linalg.norm(off, axis=1).max() <= 0.1 + 1e-12  # control.adaptive.load_offset_max
+    assert np.all(off[t < tg] == 0.0)
+    assert metrics_dict(tr.metrics, 0.001)["ee_error_m"] < 0.002
+
+
+def test_a_wrong_body_mass_is_learned_from_the_thrust():
+    """The body 10 % heavier than the controller believes (the campaign draws +-10 %): noise-free
+    hover, the force balance of Eq. A7 recovers it monotonically; with noise and an unknown 0.5 kg load
+    on the grab, the body estimate is within 10 g before the grasp and the load's within 5 % from
+    3 s after it (without the body estimate, its 0.3 kg would be blamed on the load)."""
+    tr = run(plant=NO_NOISE + ["body.mass=3.3"], ctrl=NO_NOISE, scenario="hover", duration=10.0)
+    t, b = tr["t"], tr["body_mass_estimate"]
+    # the error falls about e-fold per second (control.adaptive.thrust_rate = 1/s): measured 2.4 g
+    # at 5 s, 0.01 g at 10 s
+    err = np.abs(b - 3.3)
+    assert np.all(np.diff(err[t >= 1.0]) <= 0.0) and err[t >= 8.0].max() < 1e-3 and err[-1] < 1e-4
+    hidden = ["load.mass=0.5", "control.knows_load=false"]
+    tr = run(plant=["body.mass=3.3", *hidden], ctrl=["control.knows_load=false"])
+    t, b, m_hat = tr["t"], tr["body_mass_estimate"], tr["load_mass_estimate"]
+    tg = grasp_time(tr)
+    assert abs(b[np.searchsorted(t, tg) - 1] - 3.3) < 0.01
+    after = m_hat[t >= tg + 3.0]
+    assert np.all(np.abs(after / 0.5 - 1.0) <= 0.05), (after.min(), after.max())
+
+
+def test_a_saturated_torque_pauses_the_arm_adaptation():
+    """Anti-windup: after an arm update whose torque reached a joint limit, the next update's
+    estimate takes no step from the tracking error (that torque was not the law's, so the error
+    says nothing about the model); with the limits out of reach the same update does step."""
+    def two_updates(limit: float) -> tuple[float, float, float, float]:
+        cfg = load_config(overrides=[f"arm.torque_limit=[{limit}, {limit}]"])
+        cpar = build_cpar(cfg, "backstepping-adaptive")
+        cpar[C.C_THRUST_GAIN] = 0.0  # the force balance's own step is not under test
+        mpar = build_params(cfg)
+        mpar[P_M_LOAD] = 0.0
+        cst = make_controller_state()
+        cst[C.S_GRIPPER] = 1.0  # holding an unknown load from the first update
+        nj = n_joints(mpar)
+        x = initial_state(cfg, mpar)
+        x[X_TH : X_TH + nj] = np.radians([-60.0, 60.0])
+        x[X_TH + nj : X_TH + 2 * nj] = [0.4, -0.3]  # off the reference: s != 0
+        wp_t, wp_th = np.array([0.0]), np.radians([[-50.0, 50.0]])
+        tmp, tau = np.zeros(N_CONTROL_WS), np.zeros(nj)
+        arm_update(0.0, x, wp_t, wp_th, mpar, cpar, cst, tau, tmp)
+        m1, sat = cst[C.S_LOAD_EST], cst[C.S_ARM_SAT]
+        arm_update(0.002, x, wp_t, wp_th, mpar, cpar, cst, tau, tmp)
+        return m1, cst[C.S_LOAD_EST], sat, cst[C.S_ARM_SAT]
+
+    m1, m2, sat1, sat2 = two_updates(0.2)
+    assert sat1 == 1.0 and sat2 == 1.0 and m2 == m1
+    m1, m2, sat1, _ = two_updates(100.0)
+    assert sat1 == 0.0 and m2 != m1

@@ -67,12 +67,15 @@ def test_the_constants_keep_their_values():
     assert (L.x_thd(2), L.x_rotor(2), L.x_thd(0), L.x_rotor(6)) == (15, 17, 13, 25)
     assert L.state_size(6, 2) == 23 and L.state_size(4, 0) == 17
     assert (L.P_M_LOAD, L.P_ROT_POS, L.P_ROT_DIR, L.P_ROT_SPIN, L.P_ALLOC, L.P_ALLOC_PINV, L.P_CHAIN, L.N_PAR) == (
-        11, 19, 55, 91, 103, 175, 247, 703)  # 703 = 247 + CHAIN_SIZE (the chain block is last)
+        11, 19, 55, 91, 103, 175, 247, 706)  # 706 = 247 + CHAIN_SIZE (the chain block is last; 703 before the
+    # load's CoM offset added the chain header's load point)
     # backstepping-adaptive appended its gains (5 + the 3 MAX_JOINTS nominal CoMs) and its state
     # (3 flags, the load and MAX_JOINTS link estimates) after the earlier fields, which keep their offsets
-    assert (C.C_K1, C.C_PHI_RATE, C.C_DT_POS, C.C_ADAPT_LAMBDA, C.C_COM_NOM, C.N_CPAR) == (15, 41, 54, 55, 60, 78 + 6)
-    assert (C.S_QD, C.S_QD_RAW, C.S_FTOT, C.S_THDD_REF, C.S_GRIPPER, C.S_LOAD_EST, C.N_CST) == (
-        9, 19, 23, 25, 33, 36, 45)
+    # then issue 12's load offset, thrust channel and anti-windup appended theirs (9 gains, 13 states)
+    assert (C.C_K1, C.C_PHI_RATE, C.C_DT_POS, C.C_ADAPT_LAMBDA, C.C_COM_NOM, C.C_GAMMA_LOAD_MOMENT, C.N_CPAR) == (
+        15, 41, 54, 55, 60, 84, 93)
+    assert (C.S_QD, C.S_QD_RAW, C.S_FTOT, C.S_THDD_REF, C.S_GRIPPER, C.S_LOAD_EST, C.S_LINK_EST, C.S_LOAD_MOMENT_EST,
+            C.N_CST) == (9, 19, 23, 25, 33, 36, 37, 45, 58)
     assert (S.SV_NOISE, S.SV_WIND, S.SV_SEED, S.SV_COS_TILT_LIMIT) == (15, 21, 26, 32)
     # pick and place appended its settings and metrics after the older ones, which keep their offsets
     assert (S.SV_PLACE_ON, S.SV_PLACE_TARGET, S.SV_PLACE_TOL, S.SV_RELEASE_STEP, S.N_SV) == (33, 34, 37, 38, 39)
@@ -99,9 +102,12 @@ def test_the_compiled_log_writer_offsets_match_the_declaration():
     assert S.log_layout(23, 6)["released"] == slice(54, 55)  # appended: the older columns keep their place
     # + load_mass_estimate (1) and link_moment_estimate (n_joints) after it
     assert S.log_layout(23, 6)["load_mass_estimate"] == slice(55, 56)
-    assert S.log_width(23, 6) == 58
+    # + load_offset_estimate (3) and body_mass_estimate (1) after those (issue 12's load offset)
+    assert S.log_layout(23, 6)["load_offset_estimate"] == slice(58, 61)
+    assert S.log_layout(23, 6)["body_mass_estimate"] == slice(61, 62)
+    assert S.log_width(23, 6) == 62
     # no arm, four rotors: x has 17 entries, no joint torques
-    assert S.log_layout(17, 4)["tau_j"] == slice(22, 22) and S.log_width(17, 4) == 46  # + released, load estimate
+    assert S.log_layout(17, 4)["tau_j"] == slice(22, 22) and S.log_width(17, 4) == 50  # + released, the estimates
     with pytest.raises(ValueError):
         S.log_layout(18, 4)
 

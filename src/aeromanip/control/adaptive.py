@@ -1,19 +1,26 @@
-"""``backstepping-adaptive``: the arm's model learned online (Slotine-Li), used by every loop.
+"""``backstepping-adaptive``: the arm's and the load's model learned online (Slotine-Li with a
+composite thrust channel), used by every loop.
 
-What is learned (the parameter vector ``p``, held in the controller state, control/layout.py):
+What is learned (held in the controller state, control/layout.py):
 
-* ``m_L``: the carried load's mass (kg), a point mass at the end effector (the plant's load
-  model, model/chain.py, has no CoM offset of its own: the offset *is* the tip);
+* the carried load: its mass ``m_L`` (kg) and its first moment ``h = m_L delta`` (kg m) about the
+  end effector in the tip link's frame, ``delta`` the CoM's offset (``load.offset`` in the plant,
+  model/chain.py ``C_LOAD_POINT``: a point mass at ``p_ee + R_tip delta``);
 * ``delta_k``: each link's first-moment error along its nominal CoM direction ``u_k`` (kg m):
   the link's CoM is ``c_k = c_k0 + u_k delta_k / m_k`` (its inertia about the CoM kept). A link
   mass error at a fixed CoM and a CoM error along the link both move the first moment along
-  ``u_k``, which is what gravity sees.
+  ``u_k``, which is what gravity sees;
+* ``m_b~``: the body's mass error (kg), from the vertical force balance (A7) while the gripper is
+  open, so that a wrong body mass is not later blamed on the load.
 
-The estimates are written into the controller's own model ``mpar`` (load mass, link CoMs) at
-every arm update, so that the arm's torque, the attitude law's ``tau_arm`` and ``J_tot``
-(control/controller.py ``rotational_model``) and the position loop's hover thrust
-(``m_tot = m_h + m_arm + m_L``) all use them; the attitude law itself is the backstepping of
-control/attitude.py.
+The load's and the links' estimates are written into the controller's own model ``mpar`` (load
+mass, load point, link CoMs) at every arm update, so that the arm's torque, the attitude law's
+``tau_arm`` and ``J_tot`` (control/controller.py ``rotational_model``) and the position loop's
+hover thrust (``m_tot = m_h + m_arm + m_L``) all use them; the attitude law itself is the
+backstepping of control/attitude.py. The body's estimate is not written: it serves (A7) only.
+Fed into the hover thrust it cost 4.4 % more rms position error on the known-load grab
+(10 seeds), because the position loop's integral already absorbs a constant weight error, and
+the first seconds' estimate is noise on it.
 
 Arm law: Slotine-Li adaptive computed torque on the fixed-base arm (the body held still, gravity
 in body axes). With ``e = theta - theta_d`` (the quintic reference, control/arm_control.py):
@@ -21,7 +28,7 @@ in body axes). With ``e = theta - theta_d`` (the quintic reference, control/arm_
     thd_r = thd_d - lambda_1 e,   thdd_r = thdd_d - lambda_1 e_dot,   s = thd - thd_r = e_dot + lambda_1 e  (A1)
     tau = Y(theta, thd, thd_r, thdd_r) p^ - K_D s,   K_D = lambda_2 M^(theta)                                (A2)
     Y p = M(theta) thdd_r + C(theta, thd) thd_r + G(theta)    (linear in the inertia parameters)          (A3)
-    p^_dot = -Gamma Y^T s   (then projected onto the bounds)                                              (A4)
+    p^_dot = -Gamma Y^T s   (then projected onto the physical set K)                                      (A4)
     V = 1/2 s^T M(theta) s + 1/2 p~^T Gamma^-1 p~,   p~ = p^ - p                                          (A5)
     V_dot = -s^T K_D s <= 0                                                                                (A6)
 
@@ -39,22 +46,51 @@ Argument (fixed base, constant true ``p``, no torque saturation). The true arm
 ``e_dot = -lambda_1 e + s``); ``p~ -> 0`` where ``Y`` is persistently exciting. Unlike a law on
 gravity alone, the inertia and Coriolis errors ``(M^ - M) thdd_r`` and ``(C^ - C) thd_r`` are in
 ``Y p~``, so (A6) also holds right after the grasp of an unknown load, whose inertia ``M^`` lacks.
-The projection is a clip of each coordinate onto ``[lo, hi]`` (``0 <= m_L <= m_max``,
-``|delta_k| <= delta_max``): with a diagonal ``Gamma`` that is the Gamma-metric projection onto a
-box that contains the true ``p``, which never increases ``p~^T Gamma^-1 p~``, so (A6) stays an
-upper bound.
 
-Torque saturation is outside the argument: holding 0.5 kg at (-60, 60) deg from an estimate of 0
-asks up to 5.2 N m of the paper arm's 4 N m joint 1, which saturates for about 0.25 s while V
-rises by about 27 % (measured in tests/test_control_adaptive.py's fixed-base setting, which
-therefore checks (A6) on 8 N m joints); the estimate converges all the same.
+Projection: each phase's estimate is replaced by its ``Gamma^-1``-metric projection onto a
+closed convex set ``K`` that holds the truth: for the links the box ``|delta_k| <= delta_max``
+(a clip, with a diagonal ``Gamma``); for the load the capped cone
+``{0 <= m_L <= m_max, |h| <= d_max m_L}`` (``project_load``: every physical load lighter than
+``m_max`` with its CoM within ``d_max`` of the end effector). A metric projection onto a convex
+set never increases the distance to any of its points (the variational inequality, tested), so
+``p~^T Gamma^-1 p~`` does not grow by it and (A6) stays an upper bound.
 
-Exactness of (A3): the load is a point mass at the tip, so the model is linear in ``m_L``
-(``Y_L`` is the column of a unit point mass at ``p_ee``). A CoM shift at a kept inertia about the
-CoM changes the inertia about O_h by ``2 (p . w) I - p w^T - w p^T`` per kg m plus
-``(d^2 / m_k)(I - w w^T)`` (``w = R_k u_k``): the link columns are the exact derivative at the
-current estimate, and ``Y p~`` has a remainder of order ``p~^2 / m_k`` in the link phase only (a
-3 mm CoM error of a 0.35 kg link: 3e-6 kg m^2 of inertia).
+Composite thrust channel (the mass from the vertical force balance). Along world z the vehicle
+obeys ``m_tot (v_z_dot + g) + d^2/dt^2 (R h_arm)_z = F``, ``F = f_tot R_33 - c_v v_z`` (thrust and
+drag; ``h_arm`` the arm's first moment about O_h, load included). Filtered by
+``H(s) = 1 / (tau s + 1)^2`` (``control.adaptive.thrust_filter``), so that no derivative of a
+measurement is taken (``H[v_dot]`` and ``H[s^2 u]`` are outputs of the filter's states):
+
+    phi = H[v_z_dot + g],   eps = m^_tot phi + H[s^2 (R h^_arm)_z] - H[F]                           (A7)
+    m^_L_dot = -Gamma_m Y_L^T s - k phi eps  (closed),   m^_b~_dot = -k phi eps  (open)              (A8)
+
+with ``k = thrust_rate / g^2`` and ``m^_tot = m_h + m^_b~ + m^_arm`` (the load's estimate in
+``m^_arm``). The filter restarts from its zero state (each stage at the signal's current value)
+at the start and at every gripper edge, where ``m_tot`` jumps, so ``H`` of the true balance is
+exact from there on and ``eps = m~ phi`` (the arm's first-moment estimate exact). The load's
+mass then obeys (A4) plus ``-k phi eps``, and ``V_dot = -s^T K_D s - (k / Gamma_m) phi^2 m~_L^2``
+(A9), still <= 0: the composite term only adds dissipation. It also adds excitation: ``phi``
+is about ``g`` in any flight, so the mass error decays at about ``thrust_rate`` even where the
+arm holds still and its regressor cannot tell the load's mass from its CoM (below). With the
+gripper open, the body error is learned alone, ``V_b = m~_b^2 / (2 k)``, ``V_b_dot = -phi^2 m~_b^2``,
+clipped to ``|m~_b| <= body_mass_error_max``; with it closed, the body estimate is held.
+Outside the argument: the unknown wind's vertical force and a thrust map error bias ``eps`` by
+``d_z``, hence the mass by ``d_z / g`` at most (20 g per 0.2 N); the sensor noise, filtered by ``H``.
+
+Anti-windup: where an update's torque reached a joint limit, the plant received ``tau_sat``,
+not (A2), so ``M s_dot + C s + K_D s = Y p~ + (tau_sat - tau)`` and the tracking error carries a
+term the model did not cause. The next update's (A4) step is skipped (conditional integration;
+the thrust channel, which does not read ``s``, goes on), so saturation cannot wind the estimate
+up. The argument holds on the unsaturated intervals; over a saturated one ``p~`` is held.
+
+Exactness of (A3): the load is a point mass at ``q = p_ee + R_tip h / m_L``; its gravity and
+first moment are linear in ``(m_L, h)``, its inertia ``m_L |q|^2 I - ...`` has ``|h|^2 / m_L``
+terms, so the load's columns are the exact derivatives at the estimate (d/dm_L at fixed ``h``,
+d/dh_a at fixed ``m_L``), with a remainder ``O(|h~|^2 / m_L)`` in ``Y p~``. A link CoM shift at a
+kept inertia about the CoM changes the inertia about O_h by ``2 (p . w) I - p w^T - w p^T`` per
+kg m plus ``(d^2 / m_k)(I - w w^T)`` (``w = R_k u_k``): the link columns are likewise exact
+derivatives, with a remainder of order ``p~^2 / m_k`` (a 3 mm CoM error of a 0.35 kg link:
+3e-6 kg m^2 of inertia).
 
 What the moving base adds (the flying vehicle): the arm's torques there also carry the base
 coupling ``M_qb (u_dot, omega_dot) + c(omega, u, thd)`` (model/full_plant.py), which are not in
@@ -66,20 +102,27 @@ convergent to the truth while the body accelerates; in hover and in the slow car
 Identifiability: a point mass at the tip has the regressor of first moments of the links it
 hangs on (``Y_L = sum_k l_k Y_k`` for a straight planar arm), so load and link errors cannot be
 told apart from gravity alone. The gripper's report separates them in time: with the gripper
-open the link moments adapt and ``m_L = 0``; when it closes, the link moments freeze (learned
-during the reach) and the load adapts, starting from the controller's belief
-(``control.knows_load``) or from 0; when it opens, the load estimate returns to 0. In each phase
-only that phase's coordinates of ``p^`` move, so (A6) holds for the load phase only if the frozen
-link moments are exact: their leftover error ``p~_links`` adds ``s^T Y_links p~_links`` to
-``V_dot``, a bounded disturbance as above (small where the reach learned them: link 2's moment
-to within 2 % noise-free on the grab, tests/test_control_adaptive.py).
+open the link moments (and the body's mass) adapt and ``m_L = 0``; when it closes, the link
+moments freeze (learned during the reach) and the load adapts, starting from the controller's
+belief (``control.knows_load``, ``load.offset``) or from 0; when it opens, the load estimate
+returns to 0. In each phase only that phase's coordinates of ``p^`` move, so (A6) holds for the
+load phase only if the frozen link moments are exact: their leftover error ``p~_links`` adds
+``s^T Y_links p~_links`` to ``V_dot``, a bounded disturbance as above (small where the reach
+learned them: link 2's moment to within 2 % noise-free on the grab,
+tests/test_control_adaptive.py). Within the load phase, at one held pose the joint torques see
+``m_L`` and the horizontal part of ``R_tip h`` only: the vertical part exerts no torque (and, for
+a planar arm, the part along the joint axes none either), so it moves with the transient and is
+bounded by the projection (measured on the grab: the offset along link 2 to about 1 mm, the one across
+it not identified); the mass itself is fixed by (A7) regardless. Motion of the arm while
+holding excites the rest through the inertia columns.
 
 Gains per vehicle: ``Gamma = gamma / m_ref`` with ``gamma`` from ``[control.adaptive]`` and
 ``m_ref`` the mean diagonal of the controller's ``M(theta_0)`` at the initial pose (gains.py), so
 one setting serves arms of different size (``K_D`` scales with ``M^`` by construction).
 
-Discrete time: one explicit Euler step of (A4) per arm update (``dt_att``), the gradient at the
-estimate the torque of the last update used; then the torque (A2) on the new estimate.
+Discrete time: one explicit Euler step of (A4) and (A8) per arm update (``dt_att``), the gradient
+at the estimate the torque of the last update used, each filter stage one Euler step; then the
+torque (A2) on the new estimate.
 """
 
 from __future__ import annotations
@@ -92,32 +135,49 @@ from aeromanip._jit import block, kernel, python_of
 from aeromanip.control.arm_control import joint_reference
 from aeromanip.control.layout import (
     C_ADAPT_LAMBDA,
+    C_BODY_MASS_ERR_MAX,
+    C_BODY_MASS_NOM,
     C_COM_NOM,
     C_DT_ATT,
     C_GAMMA_LINK,
     C_GAMMA_LOAD,
+    C_GAMMA_LOAD_MOMENT,
     C_KD_ARM,
     C_LINK_MOMENT_MAX,
     C_LOAD_MASS_MAX,
+    C_LOAD_OFFSET_MAX,
+    C_LOAD_OFFSET_NOM,
+    C_THRUST_FILTER,
+    C_THRUST_GAIN,
+    S_ARM_SAT,
+    S_BODY_MASS_EST,
     S_EST_INIT,
+    S_FTOT,
     S_GRIPPER,
     S_GRIPPER_SEEN,
     S_LINK_EST,
     S_LOAD_EST,
+    S_LOAD_MOMENT_EST,
     S_THDD_REF,
+    S_THRUST_FILT,
 )
 from aeromanip.errors import ConfigError
 from aeromanip.model.chain import (
+    C_LOAD_POINT,
+    C_TIP_OFFSET,
     CHAIN_HEAD,
     CHAIN_SIZE,
     CHAIN_STRIDE,
     CJ_COM,
     CJ_MASS,
+    K_HARM,
+    K_MARM,
     K_PEE,
     K_TIP,
     KIN_HEAD,
     KIN_SIZE,
     KIN_STRIDE,
+    KL_O,
     KL_P,
     KL_R,
     chain_fk,
@@ -126,8 +186,8 @@ from aeromanip.model.chain import (
 )
 from aeromanip.model.chain_reference import chain_reference_column, chain_reference_torque
 from aeromanip.model.full_plant import FW_FS, FW_KIN, FW_M, N_GEN_MAX
-from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_G, P_M_LOAD, X_Q, X_TH, n_joints
-from aeromanip.model.linalg import matvec, point_inertia, vec3
+from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_DRAG_LIN, P_G, P_M_LOAD, X_Q, X_TH, X_V, n_joints
+from aeromanip.model.linalg import add, mat_add, mat_scale, matvec, point_inertia, sub, vec3
 from aeromanip.quat import quat, rotmat
 
 # scratch slots after the fixed-base M (n^2 <= MAX_JOINTS^2) in the workspace's mass-matrix block
@@ -153,21 +213,82 @@ def _com_norm(cpar: np.ndarray, k: int) -> float:
     return math.sqrt(cpar[b] * cpar[b] + cpar[b + 1] * cpar[b + 1] + cpar[b + 2] * cpar[b + 2])
 
 
+@kernel
+def load_offset_of(m: float, h0: float, h1: float, h2: float) -> tuple[float, float, float]:
+    """The load's CoM offset ``delta = h / m`` (m, tip link's frame) of a mass and first-moment
+    estimate; 0 without a mass (the projection keeps ``|h| <= delta_max m``, so it is bounded)."""
+    if m <= 0.0:
+        return 0.0, 0.0, 0.0
+    return h0 / m, h1 / m, h2 / m
+
+
 @block
 def apply_estimates(mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray) -> None:
-    """Write the estimates into the controller's model: the load mass and each link's CoM
-    ``c_k = c_k0 + u_k delta_k / m_k`` (module docstring)."""
+    """Write the estimates into the controller's model: the load mass, its point
+    ``tip_offset + h / m`` on the tip link, and each link's CoM ``c_k = c_k0 + u_k delta_k / m_k``
+    (module docstring)."""
     nj = n_joints(mpar)
-    mpar[P_M_LOAD] = cst[S_LOAD_EST]
+    m_l = cst[S_LOAD_EST]
+    mpar[P_M_LOAD] = m_l
+    d = load_offset_of(m_l, cst[S_LOAD_MOMENT_EST], cst[S_LOAD_MOMENT_EST + 1], cst[S_LOAD_MOMENT_EST + 2])
+    for a in range(3):
+        mpar[P_CHAIN + C_LOAD_POINT + a] = mpar[P_CHAIN + C_TIP_OFFSET + a] + d[a]
     for k in range(nj):
         b = _link(k)
         n = _com_norm(cpar, k)
         m = mpar[b + CJ_MASS]
         if n == 0.0 or m <= 0.0:
             continue
-        d = cst[S_LINK_EST + k] / (m * n)
+        dk = cst[S_LINK_EST + k] / (m * n)
         for a in range(3):
-            mpar[b + CJ_COM + a] = cpar[C_COM_NOM + 3 * k + a] * (1.0 + d)
+            mpar[b + CJ_COM + a] = cpar[C_COM_NOM + 3 * k + a] * (1.0 + dk)
+
+
+@kernel
+def project_load(m: float, h0: float, h1: float, h2: float, gm: float, gh: float, d_max: float,
+                 m_max: float) -> tuple[float, float, float, float]:
+    """The ``Gamma^-1``-metric projection of ``(m, h)`` onto the set of physical loads
+    ``{0 <= m <= m_max, |h| <= d_max m}`` (a capped second-order cone; ``Gamma = diag(gm, gh, gh, gh)``).
+
+    In the scaled coordinates ``a = m / sqrt(gm)``, ``b = h / sqrt(gh)`` the metric is Euclidean
+    and the set is ``{|b| <= k a, a <= A}`` with ``k = d_max sqrt(gm / gh)``, ``A = m_max / sqrt(gm)``.
+    The cone's projection: the point itself inside, 0 in the polar cone ``k |b| <= -a``, else
+    ``t (1, k b / |b|)`` with ``t = (a + k |b|) / (1 + k^2)`` (the nearest point of the boundary ray).
+    Where that exceeds the cap, the projection onto the intersection lies on the cap
+    ``{a = A, |b| <= k A}`` (a convex set's projection that leaves a half-space meets its
+    boundary), the original ``b`` clipped to that disc."""
+    sm = math.sqrt(gm)
+    sh = math.sqrt(gh)
+    a = m / sm
+    b0 = h0 / sh
+    b1 = h1 / sh
+    b2 = h2 / sh
+    k = d_max * sm / sh
+    cap = m_max / sm
+    nb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    if nb <= k * a:
+        ap, f = a, 1.0
+    elif k * nb <= -a:
+        ap, f = 0.0, 0.0
+    else:
+        ap = (a + k * nb) / (1.0 + k * k)
+        f = k * ap / nb
+    if ap > cap:
+        ap = cap
+        f = 1.0 if nb <= k * cap else k * cap / nb
+    return ap * sm, f * b0 * sh, f * b1 * sh, f * b2 * sh
+
+
+@kernel
+def _start_load(mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, m: float) -> None:
+    """Start the load estimate at mass ``m`` (kg) and the configured CoM offset (its first moment
+    ``m delta_0``, clipped to the offset bound): the controller's belief at a grasp, 0 when open."""
+    d = cpar[C_LOAD_OFFSET_NOM : C_LOAD_OFFSET_NOM + 3]
+    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    f = 1.0 if n <= cpar[C_LOAD_OFFSET_MAX] else cpar[C_LOAD_OFFSET_MAX] / n
+    cst[S_LOAD_EST] = m
+    for a in range(3):
+        cst[S_LOAD_MOMENT_EST + a] = m * f * d[a]
 
 
 @kernel
@@ -177,6 +298,24 @@ def _dot_s(ws: np.ndarray, nj: int) -> float:
     for i in range(nj):
         acc += ws[_W_COL + i] * ws[_W_S + i]
     return acc
+
+
+@kernel
+def _rot(kin: np.ndarray, kb: int):
+    """The rotation ``R_k`` (link frame -> body axes) stored at link offset ``kb`` of ``kin``."""
+    return ((kin[kb + KL_R], kin[kb + KL_R + 1], kin[kb + KL_R + 2]),
+            (kin[kb + KL_R + 3], kin[kb + KL_R + 4], kin[kb + KL_R + 5]),
+            (kin[kb + KL_R + 6], kin[kb + KL_R + 7], kin[kb + KL_R + 8]))
+
+
+@kernel
+def _moment_inertia(p, w):
+    """``dJ`` of moving a first moment by ``w`` (kg m, body axes) at a point mass's position ``p``,
+    mass kept: ``d/dh [m (|p|^2 I - p p^T)] = 2 (p . w) I - p w^T - w p^T`` with ``p = h / m``."""
+    pw = 2.0 * (p[0] * w[0] + p[1] * w[1] + p[2] * w[2])
+    return ((pw - 2.0 * p[0] * w[0], -p[0] * w[1] - w[0] * p[1], -p[0] * w[2] - w[0] * p[2]),
+            (-p[1] * w[0] - w[1] * p[0], pw - 2.0 * p[1] * w[1], -p[1] * w[2] - w[1] * p[2]),
+            (-p[2] * w[0] - w[2] * p[0], -p[2] * w[1] - w[2] * p[1], pw - 2.0 * p[2] * w[2]))
 
 
 @block
@@ -190,10 +329,22 @@ def _gradient(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, closed: bool, g
     qdr = ws[_W_QDR : _W_QDR + nj]
     qddr = ws[_W_QDDR : _W_QDDR + nj]
     col = ws[_W_COL : _W_COL + nj]
-    if closed:  # a unit point mass at the end effector, on the tip link
+    if closed:
+        # the load (m, h) on the tip link: a point mass m at q = p_ee + R_tip h / m; the columns
+        # are the derivatives at the estimate, d/dm at fixed h (slot 0) and d/dh_a at fixed m
+        # (slots 1-3, h_a along the tip link's axis a)
+        tip = int(kin[K_TIP])
+        tb = KIN_HEAD + tip * KIN_STRIDE
         pee = vec3(kin, K_PEE)
-        chain_reference_column(kin, thd, qdr, qddr, g_body, int(kin[K_TIP]), 1.0, pee, point_inertia(1.0, pee), col)
+        q = add(matvec(_rot(kin, tb), vec3(mpar, P_CHAIN + C_LOAD_POINT)), vec3(kin, tb + KL_O))
+        r = sub(q, pee)
+        Jm = mat_add(point_inertia(1.0, pee), mat_scale(point_inertia(1.0, r), -1.0))
+        chain_reference_column(kin, thd, qdr, qddr, g_body, tip, 1.0, pee, Jm, col)
         ws[_W_GRAD] = _dot_s(ws, nj)
+        for a in range(3):
+            w = (kin[tb + KL_R + a], kin[tb + KL_R + 3 + a], kin[tb + KL_R + 6 + a])  # R_tip e_a
+            chain_reference_column(kin, thd, qdr, qddr, g_body, tip, 0.0, w, _moment_inertia(q, w), col)
+            ws[_W_GRAD + 1 + a] = _dot_s(ws, nj)
         return
     for k in range(nj):
         ws[_W_GRAD + k] = 0.0
@@ -202,17 +353,44 @@ def _gradient(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, closed: bool, g
             continue
         kb = KIN_HEAD + k * KIN_STRIDE
         u = (cpar[C_COM_NOM + 3 * k] / n, cpar[C_COM_NOM + 3 * k + 1] / n, cpar[C_COM_NOM + 3 * k + 2] / n)
-        R = ((kin[kb + KL_R], kin[kb + KL_R + 1], kin[kb + KL_R + 2]),
-             (kin[kb + KL_R + 3], kin[kb + KL_R + 4], kin[kb + KL_R + 5]),
-             (kin[kb + KL_R + 6], kin[kb + KL_R + 7], kin[kb + KL_R + 8]))
-        w = matvec(R, u)  # d h / d delta (body axes)
-        p = vec3(kin, kb + KL_P)  # the CoM on the current estimate
-        pw = 2.0 * (p[0] * w[0] + p[1] * w[1] + p[2] * w[2])
-        dJ = ((pw - 2.0 * p[0] * w[0], -p[0] * w[1] - w[0] * p[1], -p[0] * w[2] - w[0] * p[2]),
-              (-p[1] * w[0] - w[1] * p[0], pw - 2.0 * p[1] * w[1], -p[1] * w[2] - w[1] * p[2]),
-              (-p[2] * w[0] - w[2] * p[0], -p[2] * w[1] - w[2] * p[1], pw - 2.0 * p[2] * w[2]))
-        chain_reference_column(kin, thd, qdr, qddr, g_body, k, 0.0, w, dJ, col)
+        w = matvec(_rot(kin, kb), u)  # d h / d delta (body axes)
+        # the CoM on the current estimate
+        chain_reference_column(kin, thd, qdr, qddr, g_body, k, 0.0, w, _moment_inertia(vec3(kin, kb + KL_P), w), col)
         ws[_W_GRAD + k] = _dot_s(ws, nj)
+
+
+@kernel
+def _force_balance(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, R, kin: np.ndarray,
+                   restart: bool) -> tuple[float, float]:
+    """``(phi, eps)`` of the vertical force balance (A7) at this update, then one Euler step of
+    its filter; ``restart``: the filter starts again from its zero state (module docstring). ``kin``: the model's
+    kinematics at the estimate (its ``m_arm``, ``h_arm``)."""
+    tau = cpar[C_THRUST_FILTER]
+    a = cpar[C_DT_ATT] / tau
+    g = mpar[P_G]
+    v = y[X_V + 2]
+    F = cst[S_FTOT] * R[2][2] - mpar[P_DRAG_LIN] * v  # thrust and drag along world z (no wind known)
+    u = R[2][0] * kin[K_HARM] + R[2][1] * kin[K_HARM + 1] + R[2][2] * kin[K_HARM + 2]  # (R h_arm)_z
+    f = S_THRUST_FILT
+    if restart:  # zero state: H(v_dot) = (v1 - v2) / tau from v1 = v2 = v, likewise for s^2 u
+        cst[f] = cst[f + 1] = v
+        cst[f + 2] = cst[f + 3] = 0.0
+        cst[f + 4] = cst[f + 5] = u
+        cst[f + 6] = cst[f + 7] = 0.0
+    v1, v2, F1, F2, u1, u2 = cst[f], cst[f + 1], cst[f + 2], cst[f + 3], cst[f + 4], cst[f + 5]
+    g1, g2 = cst[f + 6], cst[f + 7]
+    phi = (v1 - v2) / tau + g2  # H(v_dot + g)
+    m_tot = cpar[C_BODY_MASS_NOM] + cst[S_BODY_MASS_EST] + kin[K_MARM]
+    eps = m_tot * phi + (u - 2.0 * u1 + u2) / (tau * tau) - F2  # (A7)
+    cst[f] = v1 + a * (v - v1)
+    cst[f + 1] = v2 + a * (v1 - v2)
+    cst[f + 2] = F1 + a * (F - F1)
+    cst[f + 3] = F2 + a * (F1 - F2)
+    cst[f + 4] = u1 + a * (u - u1)
+    cst[f + 5] = u2 + a * (u1 - u2)
+    cst[f + 6] = g1 + a * (g - g1)
+    cst[f + 7] = g2 + a * (g1 - g2)
+    return phi, eps
 
 
 @block
@@ -225,18 +403,24 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
     nj = n_joints(mpar)
     if nj == 0:
         return
-    if cst[S_EST_INIT] == 0.0:
+    start = cst[S_EST_INIT] == 0.0
+    if start:
         for k in range(nj):
             cst[S_LINK_EST + k] = 0.0
-        cst[S_LOAD_EST] = mpar[P_M_LOAD]
+        _start_load(mpar, cpar, cst, mpar[P_M_LOAD])
+        cst[S_BODY_MASS_EST] = 0.0
+        cst[S_ARM_SAT] = 0.0
         cst[S_GRIPPER_SEEN] = cst[S_GRIPPER]
         cst[S_EST_INIT] = 1.0
     closed = cst[S_GRIPPER] != 0.0
+    restart = start
     if closed != (cst[S_GRIPPER_SEEN] != 0.0):
         # gripper edge: closing starts from what the model was told (the loop has just written the
-        # belief into mpar, or left it at the open gripper's 0); opening drops the load
-        cst[S_LOAD_EST] = mpar[P_M_LOAD] if closed else 0.0
+        # belief into mpar, or left it at the open gripper's 0); opening drops the load. The
+        # force balance restarts: the total mass has just changed (module docstring)
+        _start_load(mpar, cpar, cst, mpar[P_M_LOAD] if closed else 0.0)
         cst[S_GRIPPER_SEEN] = cst[S_GRIPPER]
+        restart = True
     apply_estimates(mpar, cpar, cst)
     lam1 = cpar[C_ADAPT_LAMBDA]
     lam2 = cpar[C_KD_ARM] - lam1
@@ -255,16 +439,32 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
     g = mpar[P_G]
     g_body = (-g * R[2][0], -g * R[2][1], -g * R[2][2])
     chain_fk(chain, y[X_TH:xthd], cst[S_LOAD_EST], kin)
+    phi, eps = _force_balance(y, mpar, cpar, cst, R, kin, restart)
     _gradient(y, mpar, cpar, closed, g_body, ws)
     dt = cpar[C_DT_ATT]
-    if closed:  # (A4), projected
-        m_new = cst[S_LOAD_EST] - dt * cpar[C_GAMMA_LOAD] * ws[_W_GRAD]
-        cst[S_LOAD_EST] = min(cpar[C_LOAD_MASS_MAX], max(0.0, m_new))
+    # anti-windup: a saturated torque was not applied as (A2) computed it, so its tracking error
+    # says nothing about the model; the arm's gradient pauses (the force balance goes on)
+    arm = 0.0 if cst[S_ARM_SAT] != 0.0 else 1.0
+    thrust = cpar[C_THRUST_GAIN] * phi * eps
+    if closed:  # (A4) + (A8), projected onto the capped cone
+        gm = cpar[C_GAMMA_LOAD]
+        gh = cpar[C_GAMMA_LOAD_MOMENT]
+        h = S_LOAD_MOMENT_EST
+        m_p, h0, h1, h2 = project_load(
+            cst[S_LOAD_EST] - dt * (arm * gm * ws[_W_GRAD] + thrust), cst[h] - dt * arm * gh * ws[_W_GRAD + 1],
+            cst[h + 1] - dt * arm * gh * ws[_W_GRAD + 2], cst[h + 2] - dt * arm * gh * ws[_W_GRAD + 3],
+            gm, gh, cpar[C_LOAD_OFFSET_MAX], cpar[C_LOAD_MASS_MAX])
+        cst[S_LOAD_EST] = m_p
+        cst[h] = h0
+        cst[h + 1] = h1
+        cst[h + 2] = h2
     else:
         lim = cpar[C_LINK_MOMENT_MAX]
         for k in range(nj):
-            d_new = cst[S_LINK_EST + k] - dt * cpar[C_GAMMA_LINK] * ws[_W_GRAD + k]
+            d_new = cst[S_LINK_EST + k] - dt * arm * cpar[C_GAMMA_LINK] * ws[_W_GRAD + k]
             cst[S_LINK_EST + k] = min(lim, max(-lim, d_new))
+        bm = cpar[C_BODY_MASS_ERR_MAX]
+        cst[S_BODY_MASS_EST] = min(bm, max(-bm, cst[S_BODY_MASS_EST] - dt * thrust))  # (A8)
     apply_estimates(mpar, cpar, cst)
     # (A2) on the new estimate: Y p^ - lambda_2 M^ s = the reference RNEA at thdd_r - lambda_2 s
     chain_fk(chain, y[X_TH:xthd], cst[S_LOAD_EST], kin)
@@ -273,8 +473,12 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
     tau = ws[_W_TAU : _W_TAU + nj]
     chain_reference_torque(kin, y[xthd : xthd + nj], ws[_W_QDR : _W_QDR + nj], ws[_W_QDDR : _W_QDDR + nj], g_body,
                            ws[FW_FS : FW_FS + 6 * nj], tau)
+    sat = 0.0
     for i in range(nj):
         tau_j[i] = chain_torque_sat(chain, i, tau[i])
+        if tau_j[i] != tau[i]:
+            sat = 1.0
+    cst[S_ARM_SAT] = sat
 
 
 def reference_inertia(mpar: np.ndarray, theta: np.ndarray) -> float:

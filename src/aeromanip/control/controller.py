@@ -28,6 +28,7 @@ from aeromanip.control.attitude import (
 )
 from aeromanip.control.filters import quat_filter_step, rate_filter_step
 from aeromanip.control.layout import (
+    C_BODY_MASS_NOM,
     C_DT_ATT,
     C_DT_POS,
     C_K1,
@@ -52,10 +53,12 @@ from aeromanip.control.layout import (
     R_POSITION,
     R_VELOCITY,
     R_YAW,
+    S_BODY_MASS_EST,
     S_FTOT,
     S_INIT,
     S_LINK_EST,
     S_LOAD_EST,
+    S_LOAD_MOMENT_EST,
     S_QD,
     S_QD_RAW,
     S_THDD_REF,
@@ -474,6 +477,25 @@ def load_mass_estimate(cpar: np.ndarray, cst: np.ndarray) -> float:
     (0 while its gripper is open), NaN for the laws that estimate nothing."""
     if int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
         return cst[S_LOAD_EST]
+    return np.nan
+
+
+@kernel
+def body_mass_estimate(cpar: np.ndarray, cst: np.ndarray) -> float:
+    """``backstepping-adaptive``'s estimate of the body's mass (kg, control/adaptive.py Eq. A7),
+    NaN for the other laws."""
+    if int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
+        return cpar[C_BODY_MASS_NOM] + cst[S_BODY_MASS_EST]
+    return np.nan
+
+
+@kernel
+def load_offset_estimate(cpar: np.ndarray, cst: np.ndarray, a: int) -> float:
+    """``backstepping-adaptive``'s estimate of the load's CoM offset from the end effector along
+    the tip link's axis ``a`` (m; 0 while its gripper is open), NaN for the other laws."""
+    if int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
+        m = cst[S_LOAD_EST]
+        return cst[S_LOAD_MOMENT_EST + a] / m if m > 0.0 else 0.0
     return np.nan
 
 

@@ -10,7 +10,7 @@ from aeromanip.control.adaptive import adaptation_roots, reference_inertia
 from aeromanip.control.attitude import pd_gains
 from aeromanip.control.filters import second_order_transition
 from aeromanip.model.chain import C_N, CHAIN_HEAD, CHAIN_SIZE, CHAIN_STRIDE, CJ_COM
-from aeromanip.model.layout import MAX_JOINTS, P_CHAIN
+from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_M_HEXA
 from aeromanip.model.params import build_params
 from aeromanip.model.properties import mass_properties
 
@@ -70,7 +70,15 @@ def build_cpar(cfg: Config, controller: str | None = None) -> np.ndarray:
         m_ref = reference_inertia(mpar, np.radians(cfg.initial.theta_deg))
         g.gamma_load = ad.gamma_load / m_ref
         g.gamma_link = ad.gamma_link / m_ref
+        g.gamma_load_moment = ad.gamma_load_moment / m_ref
         g.load_mass_max = ad.load_mass_max
+        g.load_offset_max = ad.load_offset_max
+        g.load_offset_nominal = np.asarray(cfg.load.offset, dtype=float)
+        grav = cfg.environment.gravity
+        g.thrust_gain = ad.thrust_rate / (grav * grav) if grav > 0.0 else 0.0
+        g.thrust_filter = ad.thrust_filter
+        g.body_mass_error_max = ad.body_mass_error_max
+        g.body_mass_nominal = mpar[P_M_HEXA]
         g.link_moment_max = ad.link_moment_max
         # the links' CoMs as the controller's config gives them: the estimates are offsets from these
         # (kept here, not read back from the model, which holds the estimates during a run)

@@ -72,6 +72,19 @@ GAINS = Layout(
         Field("link_moment_max", 1, "kg m", "projection bound: |link first-moment error estimate| <= this"),
         Field("com_nominal", "3*MAX_JOINTS", "m",
               "each link's CoM in its frame as the controller's config gives it (first 3 n_joints used)"),
+        # issue 12's load offset, composite thrust channel and body mass: appended, the older offsets kept
+        Field("gamma_load_moment", 1, "kg s^2",
+              "adaptation gain of the carried load's first moment about the end effector (Eq. A4): "
+              "control.adaptive.gamma_load_moment / m_ref"),
+        Field("load_offset_max", 1, "m", "projection bound: |load CoM offset estimate| <= this"),
+        Field("load_offset_nominal", 3, "m",
+              "the load's CoM offset from the end effector (tip link's frame) as the controller's config gives it"),
+        Field("thrust_gain", 1, "s^3/m^2",
+              "weight of the vertical-force prediction error in the mass laws (Eq. A8): "
+              "control.adaptive.thrust_rate / g^2"),
+        Field("thrust_filter", 1, "s", "time constant of each of the two first-order stages of Eq. A7's filter H"),
+        Field("body_mass_error_max", 1, "kg", "projection bound: |body mass error estimate| <= this"),
+        Field("body_mass_nominal", 1, "kg", "the body's mass as the controller's config gives it"),
     ],
     FIXED,
 )
@@ -103,6 +116,13 @@ C_ADAPT_LAMBDA = GAINS.offset("adapt_lambda")
 C_GAMMA_LOAD = GAINS.offset("gamma_load")
 C_GAMMA_LINK = GAINS.offset("gamma_link")
 C_LOAD_MASS_MAX = GAINS.offset("load_mass_max")
+C_GAMMA_LOAD_MOMENT = GAINS.offset("gamma_load_moment")
+C_LOAD_OFFSET_MAX = GAINS.offset("load_offset_max")
+C_LOAD_OFFSET_NOM = GAINS.offset("load_offset_nominal")
+C_THRUST_GAIN = GAINS.offset("thrust_gain")
+C_THRUST_FILTER = GAINS.offset("thrust_filter")
+C_BODY_MASS_ERR_MAX = GAINS.offset("body_mass_error_max")
+C_BODY_MASS_NOM = GAINS.offset("body_mass_nominal")
 C_LINK_MOMENT_MAX = GAINS.offset("link_moment_max")
 C_COM_NOM = GAINS.offset("com_nominal")
 N_CPAR = GAINS.size()
@@ -129,6 +149,15 @@ CONTROLLER_STATE = Layout(
         Field("load_mass_est", 1, "kg", "estimate of the carried load's mass (0 with the gripper open)"),
         Field("link_moment_est", "MAX_JOINTS", "kg m",
               "estimate of each link's first-moment error along its nominal CoM direction (first n_joints used)"),
+        # appended (issue 12's load offset, thrust channel, anti-windup): the older offsets kept
+        Field("load_moment_est", 3, "kg m",
+              "estimate of the carried load's first moment about the end effector, tip link's frame "
+              "(mass times CoM offset; 0 with the gripper open)"),
+        Field("body_mass_est", 1, "kg", "estimate of the body's mass error (learned from the thrust while open)"),
+        Field("arm_saturated", 1, "1", "1 if the last arm update's torque reached a joint limit (anti-windup)"),
+        Field("thrust_filter_state", 8, "mixed",
+              "Eq. A7's filter H: two stages each of v_z (m/s), the vertical force (N), the arm's vertical "
+              "first moment (kg m) and gravity (m/s^2), restarted at every gripper edge"),
     ],
     FIXED,
 )
@@ -146,6 +175,10 @@ S_GRIPPER = CONTROLLER_STATE.offset("gripper")
 S_GRIPPER_SEEN = CONTROLLER_STATE.offset("gripper_seen")
 S_EST_INIT = CONTROLLER_STATE.offset("est_init")
 S_LOAD_EST = CONTROLLER_STATE.offset("load_mass_est")
+S_LOAD_MOMENT_EST = CONTROLLER_STATE.offset("load_moment_est")
+S_BODY_MASS_EST = CONTROLLER_STATE.offset("body_mass_est")
+S_ARM_SAT = CONTROLLER_STATE.offset("arm_saturated")
+S_THRUST_FILT = CONTROLLER_STATE.offset("thrust_filter_state")
 S_LINK_EST = CONTROLLER_STATE.offset("link_moment_est")
 N_CST = CONTROLLER_STATE.size()
 

@@ -116,6 +116,11 @@ LOG_ROW = Layout(
         Field("link_moment_estimate", "n_joints", "kg m",
               "the controller's link first-moment error estimates (NaN: it estimates none)",
               dataset="link_moment_estimate"),
+        Field("load_offset_estimate", 3, "m",
+              "the controller's estimate of the load's CoM offset from the end effector, tip link's frame "
+              "(0 with the gripper open; NaN: it estimates none)", dataset="load_offset_estimate"),
+        Field("body_mass_estimate", 1, "kg", "the controller's estimate of the body's mass (NaN: it estimates none)",
+              dataset="body_mass_estimate"),
     ],
     FIXED,
 )

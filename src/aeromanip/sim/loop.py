@@ -39,8 +39,10 @@ from aeromanip.control.controller import (
     arm_update_common,
     attitude_update,
     attitude_update_common,
+    body_mass_estimate,
     link_moment_estimate,
     load_mass_estimate,
+    load_offset_estimate,
     position_update,
 )
 from aeromanip.control.layout import (
@@ -174,6 +176,8 @@ LOG_WIND = LOG_ROW.base_offset("wind")
 LOG_RELEASED = LOG_ROW.base_offset("released")
 LOG_LOAD_EST = LOG_ROW.base_offset("load_mass_estimate")
 LOG_LINK_EST = LOG_ROW.base_offset("link_moment_estimate")
+LOG_LOAD_OFFSET_EST = LOG_ROW.base_offset("load_offset_estimate")
+LOG_BODY_MASS_EST = LOG_ROW.base_offset("body_mass_estimate")
 N_Q_D = LOG_ROW.width("q_d")
 N_EE = LOG_ROW.width("ee")
 N_WIND = LOG_ROW.width("wind")
@@ -378,6 +382,9 @@ def _write_log_row(row, t, x, f_cmd, tau_j, cst, cpar, ref, flags, par, dist, n,
     row[c + LOG_LOAD_EST] = load_mass_estimate(cpar, cst)
     for i in range(nj):
         row[c + LOG_LINK_EST + i] = link_moment_estimate(cpar, cst, i)
+    for i in range(3):
+        row[c + nj + LOG_LOAD_OFFSET_EST + i] = load_offset_estimate(cpar, cst, i)  # after the link estimates
+    row[c + nj + LOG_BODY_MASS_EST] = body_mass_estimate(cpar, cst)
 
 
 @block
