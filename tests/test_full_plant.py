@@ -225,3 +225,28 @@ def test_feedforward_reduces_fast_arm_attitude_error_on_the_full_plant():
     assert peaks["backstepping"] > 2.0
     assert peaks["backstepping-ff"] < peaks["backstepping"] / 4
 
+
+
+@pytest.mark.parametrize("theta_deg", [(-60.0, 60.0), (30.0, -70.0)])
+def test_static_hover_holds_a_load_off_the_end_effector(theta_deg):
+    """A load held 3 cm along link 2 beyond the end effector, 2 cm across it and 1 cm along the
+    joint axis: mass_properties' hover thrust (its tau_arm) and scenarios.loader.holding_torque
+    both place it at the offset, so together they hold every body still (dx = 0 to rounding);
+    the same thrust computed for a centred load does not."""
+    from aeromanip.scenarios.loader import holding_torque
+
+    base = ("drag.linear=0", "drag.angular=0", "rotors.time_constant=0", "load.mass=0.4")
+    cfg = cfg_of(*base, "load.offset=[0.01, 0.03, 0.02]")
+    centred = cfg_of(*base)
+    th = np.radians(theta_deg)
+    x = np.zeros(L.state_size(6, 2))
+    x[L.X_Q] = 1.0
+    x[L.X_TH : L.X_TH + 2] = th
+    par = build_params(cfg, load_attached=True)
+    tau_j = holding_torque(cfg, th, cfg.load.mass)
+    dx = np.zeros_like(x)
+    for c, still in ((cfg, True), (centred, False)):
+        mp = mass_properties(c, th, load_attached=True)
+        assert mp.hover_feasible
+        full_derivative(x, mp.hover_thrust_per_rotor, tau_j, np.zeros(N_DIST), par, dx, np.zeros(WS_FULL))
+        assert (np.abs(dx).max() < 1e-12) == still, np.abs(dx).max()

@@ -60,7 +60,7 @@ class MassProperties:
 
 def mass_properties(cfg: Config, theta: np.ndarray, load_attached: bool | None = None) -> MassProperties:
     """Mass properties at joint angles ``theta`` (rad, one per joint) in level hover;
-    ``load_attached`` overrides ``load.attached`` (the load sits at the end effector).
+    ``load_attached`` overrides ``load.attached`` (the load sits at the end effector plus ``load.offset``).
 
     ``hover_thrust_per_rotor`` solves ``B f = [0, 0, m_tot g, -tau_arm]`` (body axes: force, then
     torque about O_h) within the thrust bounds. Raises ValueError for a wrong number of angles."""
@@ -70,7 +70,7 @@ def mass_properties(cfg: Config, theta: np.ndarray, load_attached: bool | None =
         raise ValueError(f"theta: {th.size} angles for {v.n_joints} joints")
     attached = cfg.load.attached if load_attached is None else load_attached
     m_load = cfg.load.mass if attached and v.arm is not None else 0.0
-    chain = C.pack_chain(v.arm)
+    chain = C.pack_chain(v.arm, cfg.load.offset)  # an attached load rides at its offset
     kin = np.zeros(C.KIN_SIZE)
     # once per call: the compiled functions' own code interpreted, not compiled (aeromanip._jit.python_of)
     python_of(C.chain_fk)(chain, th, m_load, kin)

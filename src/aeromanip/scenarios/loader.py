@@ -231,9 +231,9 @@ def reach_pose(
 
 def holding_torque(cfg: Config, theta: np.ndarray, m_load: float) -> np.ndarray:
     """Joint torques (N m) that hold the arm still at ``theta`` (rad) in level hover, carrying
-    ``m_load`` kg at the end effector: the gravity term G of ``M theta_dd + b = tau``."""
+    ``m_load`` kg at the end effector plus ``load.offset``: the gravity term G of ``M theta_dd + b = tau``."""
     arm = vehicle_spec(cfg).arm
-    chain = pack_chain(arm)
+    chain = pack_chain(arm, cfg.load.offset)
     n = len(cfg.initial.theta_deg)
     kin = np.zeros(C.KIN_SIZE)
     python_of(C.chain_fk)(chain, np.ascontiguousarray(theta, dtype=float), float(m_load), kin)
