@@ -408,3 +408,16 @@ def test_a_saturated_torque_pauses_the_arm_adaptation():
     assert sat1 == 1.0 and sat2 == 1.0 and m2 == m1
     m1, m2, sat1, _ = two_updates(100.0)
     assert sat1 == 0.0 and m2 != m1
+
+
+def test_with_anti_windup_saturation_does_not_raise_the_lyapunov_function():
+    """The paper arm's 4 N m joints saturate when holding 0.5 kg at (-60, 60) deg from an
+    estimate of 0 (joint 1 asks up to 5.2 N m): with the arm's adaptation paused after each
+    saturated update, V of Eq. A5 rises by at most 0.1 % over the saturated start (measured
+    0.03 %; before the anti-windup it rose by about 27 %) and the estimate converges as on
+    unsaturated joints."""
+    ts, V, est, tau_max = fixed_base("load", L2C, dt_att=2e-3, substeps=8, T=12.0)
+    assert tau_max[0] == 4.0  # joint 1 reached its limit
+    assert V.max() <= 1.001 * V[0]
+    assert V[-1] < 0.01 * V[0]
+    assert fixed_base.gravity_error < 1e-4 and est[-1] == pytest.approx(0.5, rel=1e-3)

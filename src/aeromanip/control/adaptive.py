@@ -82,6 +82,9 @@ not (A2), so ``M s_dot + C s + K_D s = Y p~ + (tau_sat - tau)`` and the tracking
 term the model did not cause. The next update's (A4) step is skipped (conditional integration;
 the thrust channel, which does not read ``s``, goes on), so saturation cannot wind the estimate
 up. The argument holds on the unsaturated intervals; over a saturated one ``p~`` is held.
+Measured in tests/test_control_adaptive.py's fixed-base setting (0.5 kg from an estimate of 0 on
+the paper arm's 4 N m joints, joint 1 asked up to 5.2 N m): V rises by 0.03 % over the
+saturated start, where it rose by about 27 % before the pause.
 
 Exactness of (A3): the load is a point mass at ``q = p_ee + R_tip h / m_L``; its gravity and
 first moment are linear in ``(m_L, h)``, its inertia ``m_L |q|^2 I - ...`` has ``|h|^2 / m_L``
