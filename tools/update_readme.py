@@ -94,6 +94,7 @@ GENERATORS: dict[str, Callable[[], str]] = {
     "attribution-place-hidden": _attribution("--scenario", "pick-and-place", "--set", "control.knows_load=false"),
     "campaign": campaign,
     "adaptive-load": lambda: _tables(_run([sys.executable, "examples/adaptive_unknown_load.py"]))[0],
+    "adaptive-ablation": lambda: _tables(_run([sys.executable, "examples/adaptive_unknown_load.py", "--ablation"]))[0],
 }
 
 
