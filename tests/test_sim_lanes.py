@@ -52,7 +52,8 @@ def test_lanes_equal_scalar_bit_for_bit(scenario, controller):
         ("pick-and-place", "backstepping", None, ()),  # the release: the load leaves the lane plant
         ("pick-and-place", "backstepping-adaptive", None, ("control.knows_load=false",)),
         # a load held off the end effector: the lane plant's load point (sim/lanes.py _lane_with_load)
-        ("pick-and-place", "backstepping-adaptive", None, ("control.knows_load=false", "load.offset=[0.01, 0.03, 0.02]")),
+        ("pick-and-place", "backstepping-adaptive", None,
+         ("control.knows_load=false", "load.offset=[0.01, 0.03, 0.02]")),
         ("hover", "backstepping", "hexa-tilted", ()),  # tilted rotors: lateral force rows of B act
     ],
 )

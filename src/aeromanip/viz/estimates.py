@@ -29,6 +29,7 @@ def estimate_figure(
     links = np.asarray(run["link_moment_estimate"], dtype=float).reshape(t.size, -1)
     grasped = np.asarray(run["grasped"]).reshape(-1) != 0
     offset = run.get("load_offset_estimate")
+    axes: tuple[Any, ...]
     if offset is not None:
         fig = Figure(figsize=(7.0, 7.0), layout="constrained")
         ax_m, ax_o, ax_l = fig.subplots(3, 1, sharex=True)
