@@ -71,11 +71,11 @@ def test_the_constants_keep_their_values():
     # load's CoM offset added the chain header's load point)
     # backstepping-adaptive appended its gains (5 + the 3 MAX_JOINTS nominal CoMs) and its state
     # (3 flags, the load and MAX_JOINTS link estimates) after the earlier fields, which keep their offsets
-    # then issue 12's load offset, thrust channel and anti-windup appended theirs (9 gains, 13 states)
+    # then issue 12's load offset, thrust channel and anti-windup appended theirs (9 gains, 21 states)
     assert (C.C_K1, C.C_PHI_RATE, C.C_DT_POS, C.C_ADAPT_LAMBDA, C.C_COM_NOM, C.C_GAMMA_LOAD_MOMENT, C.N_CPAR) == (
         15, 41, 54, 55, 60, 84, 93)
     assert (C.S_QD, C.S_QD_RAW, C.S_FTOT, C.S_THDD_REF, C.S_GRIPPER, C.S_LOAD_EST, C.S_LINK_EST, C.S_LOAD_MOMENT_EST,
-            C.N_CST) == (9, 19, 23, 25, 33, 36, 37, 45, 58)
+            C.N_CST) == (9, 19, 23, 25, 33, 36, 37, 45, 66)
     assert (S.SV_NOISE, S.SV_WIND, S.SV_SEED, S.SV_COS_TILT_LIMIT) == (15, 21, 26, 32)
     # pick and place appended its settings and metrics after the older ones, which keep their offsets
     assert (S.SV_PLACE_ON, S.SV_PLACE_TARGET, S.SV_PLACE_TOL, S.SV_RELEASE_STEP, S.N_SV) == (33, 34, 37, 38, 39)

@@ -57,31 +57,50 @@ set never increases the distance to any of its points (the variational inequalit
 
 Composite thrust channel (the mass from the vertical force balance). Along world z the vehicle
 obeys ``m_tot (v_z_dot + g) + d^2/dt^2 (R h_arm)_z = F``, ``F = f_tot R_33 - c_v v_z`` (thrust and
-drag; ``h_arm`` the arm's first moment about O_h, load included). Filtered by
-``H(s) = 1 / (tau s + 1)^2`` (``control.adaptive.thrust_filter``), so that no derivative of a
-measurement is taken (``H[v_dot]`` and ``H[s^2 u]`` are outputs of the filter's states):
+drag; ``h_arm`` the arm's first moment about O_h, load included; the exact multibody physics,
+model/full_plant.py). It is linear in the load's parameters: ``m_tot = m_0 + m_L`` and
+``(R h_arm)_z = u_l + m_L w_m + W_h . h`` with the kinematic signals ``u_l = (R h_links)_z``,
+``w_m = (R p_ee)_z`` and ``W_h = (R R_tip)_{z,:}`` (``m_0`` the body and links). Filtered by
+``H(s) = 1 / (tau s + 1)^2`` (``control.adaptive.thrust_filter``), each signal through its own
+copy, so that no derivative of a measurement is taken (``H[v_dot]`` and ``H[s^2 x]`` are outputs
+of the filter's states) and the estimates' own motion is not differentiated:
 
-    phi = H[v_z_dot + g],   eps = m^_tot phi + H[s^2 (R h^_arm)_z] - H[F]                           (A7)
-    m^_L_dot = -Gamma_m Y_L^T s - k phi eps  (closed),   m^_b~_dot = -k phi eps  (open)              (A8)
+    phi = H[v_z_dot + g],  psi_m = phi + H[s^2 w_m],  psi_h = H[s^2 W_h],
+    eps = m^_0 phi + H[s^2 u_l] + m^_L psi_m + h^ . psi_h - H[F]                                  (A7)
+    m^_L_dot = -Gamma_m Y_L^T s - k psi_m eps,  h^_dot = -Gamma_h (Y_h^T s + (k / Gamma_m) psi_h eps)  (closed),
+    m^_b~_dot = -k phi eps  (open)                                                                (A8)
 
-with ``k = thrust_rate / g^2`` and ``m^_tot = m_h + m^_b~ + m^_arm`` (the load's estimate in
-``m^_arm``). The filter restarts from its zero state (each stage at the signal's current value)
-at the start and at every gripper edge, where ``m_tot`` jumps, so ``H`` of the true balance is
-exact from there on and ``eps = m~ phi`` (the arm's first-moment estimate exact). The load's
-mass then obeys (A4) plus ``-k phi eps``, and ``V_dot = -s^T K_D s - (k / Gamma_m) phi^2 m~_L^2``
-(A9), still <= 0: the composite term only adds dissipation. It also adds excitation: ``phi``
-is about ``g`` in any flight, so the mass error decays at about ``thrust_rate`` even where the
-arm holds still and its regressor cannot tell the load's mass from its CoM (below). With the
-gripper open, the body error is learned alone, ``V_b = m~_b^2 / (2 k)``, ``V_b_dot = -phi^2 m~_b^2``,
-clipped to ``|m~_b| <= body_mass_error_max``; with it closed, the body estimate is held.
-Outside the argument: the unknown wind's vertical force and a thrust map error bias ``eps`` by
-``d_z``, hence the mass by ``d_z / g`` at most (20 g per 0.2 N); the sensor noise, filtered by ``H``.
+with the composite weight ``k = thrust_rate / g^2`` (so a mass error decays at about
+``thrust_rate``, since ``psi_m`` is about ``g``), ``h``'s term scaled by ``Gamma_h / Gamma_m`` so
+that the two share one gradient in the metric of (A5), and ``m^_0 = m_h + m^_b~ + m_links``.
+The filter restarts at the start and at every gripper edge, where ``m_tot`` jumps: each channel
+from the steady state of the history that makes (A7) hold before the restart too (``v`` constant,
+``F`` and ``g`` zero, each kinematic signal a ramp with its present rate, computed from the
+measured ``omega`` and ``theta_dot``), so ``H`` of the true balance is exact from there on and,
+with the body and link estimates exact, ``eps = m~_L psi_m + h~ . psi_h``. Then the load's ``V``
+of (A5) obeys
+
+    V_dot = -s^T K_D s - (k / Gamma_m) (psi_m m~_L + psi_h . h~)^2 <= 0                          (A9)
+
+the composite term only adds dissipation. It also adds excitation: ``psi_m`` is about ``g`` in
+any flight, so the mass error decays at about ``thrust_rate`` even where the arm holds still and
+its regressor cannot tell the load's mass from its CoM (below). With the gripper open, the body
+error is learned alone, ``V_b = m~_b^2 / (2 k)``, ``V_b_dot = -phi^2 m~_b^2``, clipped to
+``|m~_b| <= body_mass_error_max``; with it closed, the body estimate is held. Outside the
+argument: the unknown wind's vertical force and a thrust-map error bias ``eps`` by ``d_z``,
+hence the mass by ``d_z / g`` (20 g per 0.2 N); ``F`` is the commanded collective, so the rotor
+lag and any thrust the allocation clips bias it too; the sensor noise, filtered by ``H``; the
+Euler steps, ``O(dt_att / tau)``. The paper plant (model/paper_plant.py) omits the
+``d^2/dt^2 (R h_arm)_z`` coupling that (A7) holds, so there the balance is off by it (measured
+noise-free with a known load and no rotor lag: the load's mass held to 1-4 g on ``grab`` and
+``pick-and-place``, against 0.04 g on the full plant; tests/test_control_adaptive.py).
 
 Anti-windup: where an update's torque reached a joint limit, the plant received ``tau_sat``,
 not (A2), so ``M s_dot + C s + K_D s = Y p~ + (tau_sat - tau)`` and the tracking error carries a
 term the model did not cause. The next update's (A4) step is skipped (conditional integration;
 the thrust channel, which does not read ``s``, goes on), so saturation cannot wind the estimate
-up. The argument holds on the unsaturated intervals; over a saturated one ``p~`` is held.
+up. The argument holds on the unsaturated intervals; over a saturated one ``p~`` moves by the
+thrust channel alone, whose term in (A9) is dissipative on its own.
 Measured in tests/test_control_adaptive.py's fixed-base setting (0.5 kg from an estimate of 0 on
 the paper arm's 4 N m joints, joint 1 asked up to 5.2 N m): V rises by 0.03 % over the
 saturated start, where it rose by about 27 % before the pause.
@@ -124,8 +143,9 @@ Gains per vehicle: ``Gamma = gamma / m_ref`` with ``gamma`` from ``[control.adap
 one setting serves arms of different size (``K_D`` scales with ``M^`` by construction).
 
 Discrete time: one explicit Euler step of (A4) and (A8) per arm update (``dt_att``), the gradient
-at the estimate the torque of the last update used, each filter stage one Euler step; then the
-torque (A2) on the new estimate.
+at the estimate the torque of the last update used, each filter stage one Euler step (monotone
+for ``dt_att <= tau``, which the gains refuse otherwise); then the torque (A2) on the new
+estimate.
 """
 
 from __future__ import annotations
@@ -180,6 +200,9 @@ from aeromanip.model.chain import (
     KIN_HEAD,
     KIN_SIZE,
     KIN_STRIDE,
+    KL_A,
+    KL_HS,
+    KL_MS,
     KL_O,
     KL_P,
     KL_R,
@@ -189,8 +212,8 @@ from aeromanip.model.chain import (
 )
 from aeromanip.model.chain_reference import chain_reference_column, chain_reference_torque
 from aeromanip.model.full_plant import FW_FS, FW_KIN, FW_M, N_GEN_MAX
-from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_DRAG_LIN, P_G, P_M_LOAD, X_Q, X_TH, X_V, n_joints
-from aeromanip.model.linalg import add, mat_add, mat_scale, matvec, point_inertia, sub, vec3
+from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_DRAG_LIN, P_G, P_M_LOAD, X_Q, X_TH, X_V, X_W, n_joints
+from aeromanip.model.linalg import add, cross, mat_add, mat_scale, matvec, point_inertia, scale, sub, vec3
 from aeromanip.quat import quat, rotmat
 
 # scratch slots after the fixed-base M (n^2 <= MAX_JOINTS^2) in the workspace's mass-matrix block
@@ -363,37 +386,108 @@ def _gradient(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, closed: bool, g
 
 
 @kernel
+def _wz(R, x) -> float:
+    """The world z component ``(R x)_z`` of a body-axes vector ``x``."""
+    return R[2][0] * x[0] + R[2][1] * x[1] + R[2][2] * x[2]
+
+
+@kernel
+def _stage_start(cst: np.ndarray, i: int, x: float, x_rate: float, tau: float) -> None:
+    """Start the two stages of channel ``i`` of Eq. A7's filter ``H`` from the steady state of a
+    ramp through ``x`` with slope ``x_rate``: the history in which ``s^2 x`` has no impulse at the
+    restart (the kinematic channels), so that ``H[s^2 x]`` is exact from there on."""
+    cst[S_THRUST_FILT + 2 * i] = x - tau * x_rate
+    cst[S_THRUST_FILT + 2 * i + 1] = x - 2.0 * tau * x_rate
+
+
+@kernel
+def _stage_step(cst: np.ndarray, i: int, x: float, a: float) -> None:
+    """One explicit Euler step (``a = dt / tau``) of channel ``i``'s two first-order stages."""
+    f = S_THRUST_FILT + 2 * i
+    x1 = cst[f]
+    cst[f] = x1 + a * (x - x1)
+    cst[f + 1] += a * (x1 - cst[f + 1])
+
+
+@kernel
+def _s2(cst: np.ndarray, i: int, x: float, tau: float) -> float:
+    """``H[s^2 x]`` of channel ``i`` from its stages (no derivative of a measurement taken)."""
+    f = S_THRUST_FILT + 2 * i
+    return (x - 2.0 * cst[f] + cst[f + 1]) / (tau * tau)
+
+
+# the channels of Eq. A7's filter: v_z, F, g, then the kinematic regressors (module docstring)
+_CH_V, _CH_F, _CH_G, _CH_UL, _CH_WM, _CH_WH = 0, 1, 2, 3, 4, 5  # _CH_WH .. _CH_WH + 2: the three columns
+
+
+@kernel
 def _force_balance(y: np.ndarray, mpar: np.ndarray, cpar: np.ndarray, cst: np.ndarray, R, kin: np.ndarray,
-                   restart: bool) -> tuple[float, float]:
-    """``(phi, eps)`` of the vertical force balance (A7) at this update, then one Euler step of
-    its filter; ``restart``: the filter starts again from its zero state (module docstring). ``kin``: the model's
-    kinematics at the estimate (its ``m_arm``, ``h_arm``)."""
+                   restart: bool):
+    """``(phi, eps, psi_m, psi_h)`` of the vertical force balance (A7) at this update, then one
+    Euler step of its filter; ``restart``: the filter starts again (module docstring). ``kin``:
+    the model's kinematics at the estimate (its ``m_arm``, ``h_arm`` hold the load's estimate,
+    which is taken out: the load's part is ``m^ w_m + W_h . h^`` with the regressors' own
+    filters)."""
+    nj = n_joints(mpar)
     tau = cpar[C_THRUST_FILTER]
     a = cpar[C_DT_ATT] / tau
     g = mpar[P_G]
     v = y[X_V + 2]
     F = cst[S_FTOT] * R[2][2] - mpar[P_DRAG_LIN] * v  # thrust and drag along world z (no wind known)
-    u = R[2][0] * kin[K_HARM] + R[2][1] * kin[K_HARM + 1] + R[2][2] * kin[K_HARM + 2]  # (R h_arm)_z
+    m_hat = cst[S_LOAD_EST]
+    tip = int(kin[K_TIP])
+    tb = KIN_HEAD + tip * KIN_STRIDE
+    Rt = _rot(kin, tb)
+    pee = vec3(kin, K_PEE)
+    q = add(matvec(Rt, vec3(mpar, P_CHAIN + C_LOAD_POINT)), vec3(kin, tb + KL_O))  # the load point
+    h_links = sub(vec3(kin, K_HARM), scale(q, m_hat))  # the arm's first moment without the load
+    w_m = _wz(R, pee)  # (R p_ee)_z: the load's mass column
+    if restart:
+        # the rates of the kinematic channels from the measured omega and theta_dot (no
+        # derivative of a measurement): a joint j turns the links j.. about its axis a_j at o_j
+        w = vec3(y, X_W)
+        thd = y[X_TH + nj : X_TH + 2 * nj]
+        om_tip = w
+        pee_r = (0.0, 0.0, 0.0)
+        q_r = (0.0, 0.0, 0.0)
+        h_r = (0.0, 0.0, 0.0)
+        for j in range(nj):
+            jb = KIN_HEAD + j * KIN_STRIDE
+            aj = scale(vec3(kin, jb + KL_A), thd[j])
+            oj = vec3(kin, jb + KL_O)
+            h_r = add(h_r, cross(aj, sub(vec3(kin, jb + KL_HS), scale(oj, kin[jb + KL_MS]))))
+            if j <= tip:
+                om_tip = add(om_tip, aj)
+                pee_r = add(pee_r, cross(aj, sub(pee, oj)))
+                q_r = add(q_r, cross(aj, sub(q, oj)))
+        hl_r = sub(h_r, scale(q_r, m_hat))
+        _stage_start(cst, _CH_UL, _wz(R, h_links), _wz(R, add(cross(w, h_links), hl_r)), tau)
+        _stage_start(cst, _CH_WM, w_m, _wz(R, add(cross(w, pee), pee_r)), tau)
+        for c in range(3):
+            col = (Rt[0][c], Rt[1][c], Rt[2][c])  # R_tip e_c
+            _stage_start(cst, _CH_WH + c, _wz(R, col), _wz(R, cross(om_tip, col)), tau)
+        _stage_start(cst, _CH_V, v, 0.0, tau)  # v_dot = 0 before: H[v_dot] = (v1 - v2) / tau starts at 0
+        _stage_start(cst, _CH_F, 0.0, 0.0, tau)  # F and g from zero: H of the balance from the restart on
+        _stage_start(cst, _CH_G, 0.0, 0.0, tau)
     f = S_THRUST_FILT
-    if restart:  # zero state: H(v_dot) = (v1 - v2) / tau from v1 = v2 = v, likewise for s^2 u
-        cst[f] = cst[f + 1] = v
-        cst[f + 2] = cst[f + 3] = 0.0
-        cst[f + 4] = cst[f + 5] = u
-        cst[f + 6] = cst[f + 7] = 0.0
-    v1, v2, F1, F2, u1, u2 = cst[f], cst[f + 1], cst[f + 2], cst[f + 3], cst[f + 4], cst[f + 5]
-    g1, g2 = cst[f + 6], cst[f + 7]
-    phi = (v1 - v2) / tau + g2  # H(v_dot + g)
-    m_tot = cpar[C_BODY_MASS_NOM] + cst[S_BODY_MASS_EST] + kin[K_MARM]
-    eps = m_tot * phi + (u - 2.0 * u1 + u2) / (tau * tau) - F2  # (A7)
-    cst[f] = v1 + a * (v - v1)
-    cst[f + 1] = v2 + a * (v1 - v2)
-    cst[f + 2] = F1 + a * (F - F1)
-    cst[f + 3] = F2 + a * (F1 - F2)
-    cst[f + 4] = u1 + a * (u - u1)
-    cst[f + 5] = u2 + a * (u1 - u2)
-    cst[f + 6] = g1 + a * (g - g1)
-    cst[f + 7] = g2 + a * (g1 - g2)
-    return phi, eps
+    phi = (cst[f + 2 * _CH_V] - cst[f + 2 * _CH_V + 1]) / tau + cst[f + 2 * _CH_G + 1]  # H(v_dot + g)
+    psi_m = phi + _s2(cst, _CH_WM, w_m, tau)
+    psi_h = (_s2(cst, _CH_WH, R[2][0] * Rt[0][0] + R[2][1] * Rt[1][0] + R[2][2] * Rt[2][0], tau),
+             _s2(cst, _CH_WH + 1, R[2][0] * Rt[0][1] + R[2][1] * Rt[1][1] + R[2][2] * Rt[2][1], tau),
+             _s2(cst, _CH_WH + 2, R[2][0] * Rt[0][2] + R[2][1] * Rt[1][2] + R[2][2] * Rt[2][2], tau))
+    h = S_LOAD_MOMENT_EST
+    m_base = cpar[C_BODY_MASS_NOM] + cst[S_BODY_MASS_EST] + kin[K_MARM] - m_hat  # body and links
+    u_l = _wz(R, h_links)
+    eps = (m_base * phi + _s2(cst, _CH_UL, u_l, tau) + m_hat * psi_m
+           + cst[h] * psi_h[0] + cst[h + 1] * psi_h[1] + cst[h + 2] * psi_h[2] - cst[f + 2 * _CH_F + 1])  # (A7)
+    _stage_step(cst, _CH_V, v, a)
+    _stage_step(cst, _CH_F, F, a)
+    _stage_step(cst, _CH_G, g, a)
+    _stage_step(cst, _CH_UL, u_l, a)
+    _stage_step(cst, _CH_WM, w_m, a)
+    for c in range(3):
+        _stage_step(cst, _CH_WH + c, R[2][0] * Rt[0][c] + R[2][1] * Rt[1][c] + R[2][2] * Rt[2][c], a)
+    return phi, eps, psi_m, psi_h
 
 
 @block
@@ -442,20 +536,23 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
     g = mpar[P_G]
     g_body = (-g * R[2][0], -g * R[2][1], -g * R[2][2])
     chain_fk(chain, y[X_TH:xthd], cst[S_LOAD_EST], kin)
-    phi, eps = _force_balance(y, mpar, cpar, cst, R, kin, restart)
+    phi, eps, psi_m, psi_h = _force_balance(y, mpar, cpar, cst, R, kin, restart)
     _gradient(y, mpar, cpar, closed, g_body, ws)
     dt = cpar[C_DT_ATT]
     # anti-windup: a saturated torque was not applied as (A2) computed it, so its tracking error
     # says nothing about the model; the arm's gradient pauses (the force balance goes on)
     arm = 0.0 if cst[S_ARM_SAT] != 0.0 else 1.0
-    thrust = cpar[C_THRUST_GAIN] * phi * eps
+    k_eps = cpar[C_THRUST_GAIN] * eps
     if closed:  # (A4) + (A8), projected onto the capped cone
         gm = cpar[C_GAMMA_LOAD]
         gh = cpar[C_GAMMA_LOAD_MOMENT]
         h = S_LOAD_MOMENT_EST
+        kh = gh / gm * k_eps  # Gamma-weighted like (A4), so that (A9) has no cross term
         m_p, h0, h1, h2 = project_load(
-            cst[S_LOAD_EST] - dt * (arm * gm * ws[_W_GRAD] + thrust), cst[h] - dt * arm * gh * ws[_W_GRAD + 1],
-            cst[h + 1] - dt * arm * gh * ws[_W_GRAD + 2], cst[h + 2] - dt * arm * gh * ws[_W_GRAD + 3],
+            cst[S_LOAD_EST] - dt * (arm * gm * ws[_W_GRAD] + k_eps * psi_m),
+            cst[h] - dt * (arm * gh * ws[_W_GRAD + 1] + kh * psi_h[0]),
+            cst[h + 1] - dt * (arm * gh * ws[_W_GRAD + 2] + kh * psi_h[1]),
+            cst[h + 2] - dt * (arm * gh * ws[_W_GRAD + 3] + kh * psi_h[2]),
             gm, gh, cpar[C_LOAD_OFFSET_MAX], cpar[C_LOAD_MASS_MAX])
         cst[S_LOAD_EST] = m_p
         cst[h] = h0
@@ -467,7 +564,7 @@ def adaptive_arm_torque(t: float, y: np.ndarray, wp_t: np.ndarray, wp_theta: np.
             d_new = cst[S_LINK_EST + k] - dt * arm * cpar[C_GAMMA_LINK] * ws[_W_GRAD + k]
             cst[S_LINK_EST + k] = min(lim, max(-lim, d_new))
         bm = cpar[C_BODY_MASS_ERR_MAX]
-        cst[S_BODY_MASS_EST] = min(bm, max(-bm, cst[S_BODY_MASS_EST] - dt * thrust))  # (A8)
+        cst[S_BODY_MASS_EST] = min(bm, max(-bm, cst[S_BODY_MASS_EST] - dt * k_eps * phi))  # (A8)
     apply_estimates(mpar, cpar, cst)
     # (A2) on the new estimate: Y p^ - lambda_2 M^ s = the reference RNEA at thdd_r - lambda_2 s
     chain_fk(chain, y[X_TH:xthd], cst[S_LOAD_EST], kin)

@@ -9,6 +9,7 @@ from aeromanip.control import layout as C
 from aeromanip.control.adaptive import adaptation_roots, reference_inertia
 from aeromanip.control.attitude import pd_gains
 from aeromanip.control.filters import second_order_transition
+from aeromanip.errors import ConfigError
 from aeromanip.model.chain import C_N, CHAIN_HEAD, CHAIN_SIZE, CHAIN_STRIDE, CJ_COM
 from aeromanip.model.layout import MAX_JOINTS, P_CHAIN, P_M_HEXA
 from aeromanip.model.params import build_params
@@ -76,6 +77,13 @@ def build_cpar(cfg: Config, controller: str | None = None) -> np.ndarray:
         g.load_offset_nominal = np.asarray(cfg.load.offset, dtype=float)
         grav = cfg.environment.gravity
         g.thrust_gain = ad.thrust_rate / (grav * grav) if grav > 0.0 else 0.0
+        if ad.thrust_filter < dt_att:
+            # each stage of Eq. A7's filter is one explicit Euler step per arm update: monotone only
+            # for dt_att / tau <= 1 (and unstable beyond 2)
+            raise ConfigError(
+                f"control.adaptive.thrust_filter: {ad.thrust_filter} s is shorter than the arm update period "
+                f"{dt_att} s; it must be at least that"
+            )
         g.thrust_filter = ad.thrust_filter
         g.body_mass_error_max = ad.body_mass_error_max
         g.body_mass_nominal = mpar[P_M_HEXA]

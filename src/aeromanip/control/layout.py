@@ -155,9 +155,10 @@ CONTROLLER_STATE = Layout(
               "(mass times CoM offset; 0 with the gripper open)"),
         Field("body_mass_est", 1, "kg", "estimate of the body's mass error (learned from the thrust while open)"),
         Field("arm_saturated", 1, "1", "1 if the last arm update's torque reached a joint limit (anti-windup)"),
-        Field("thrust_filter_state", 8, "mixed",
-              "Eq. A7's filter H: two stages each of v_z (m/s), the vertical force (N), the arm's vertical "
-              "first moment (kg m) and gravity (m/s^2), restarted at every gripper edge"),
+        Field("thrust_filter_state", 16, "mixed",
+              "Eq. A7's filter H: two stages each of v_z (m/s), the vertical force (N), gravity (m/s^2), the "
+              "links' vertical first moment (kg m), the load's regressors (R p_ee)_z (m) and (R R_tip)_z (3, 1); "
+              "restarted at every gripper edge"),
     ],
     FIXED,
 )

@@ -6,9 +6,10 @@ rotor layout, n joints or none, the rotor lag, the load at the gripper).
 The step is driven from Python (MuJoCo's step is a C call): per physics step one compiled
 :func:`~aeromanip.sim.loop.tick_control`, one ``mj_step`` (RK4) and one compiled
 :func:`~aeromanip.sim.loop.tick_after`, so everything but the plant is the code the compiled
-loop runs. The grasp is a weld constraint activated when the gripper closes (the object is put
-onto the gripper, within the grasp tolerance of where it was); a vehicle without an arm has no
-object to grasp.
+loop runs. The grasp is a weld constraint activated when the gripper closes (the object's grasp
+point is put onto the gripper, within the grasp tolerance of where it was, and the object turned
+to the gripper's axes, so a CoM ``load.offset`` from its grasp point swings with it); a vehicle
+without an arm has no object to grasp.
 """
 
 from __future__ import annotations
