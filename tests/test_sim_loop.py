@@ -208,7 +208,7 @@ def written_columns(tr) -> np.ndarray:
     """The log without the estimate channels, which are NaN by design for laws that estimate
     nothing (a row left unwritten is NaN everywhere else)."""
     keep = np.ones(tr.log.shape[1], dtype=bool)
-    for name in ("load_mass_estimate", "link_moment_estimate"):
+    for name in ("load_mass_estimate", "link_moment_estimate", "load_offset_estimate", "body_mass_estimate"):
         keep[tr.columns[name]] = False
     return tr.log[:, keep]
 

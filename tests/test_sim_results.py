@@ -89,7 +89,9 @@ def test_timeseries_equal_the_log_bit_for_bit(grab_run, written: Path) -> None:
 def test_every_dataset_has_units_and_description(written: Path) -> None:
     with h5py.File(written / "timeseries.h5", "r") as f:
         names = list(f.keys())
-        assert len(names) == 24  # 21 before pick and place ("released") and the adaptive law's two estimates
+        # 21 before pick and place ("released") and the adaptive law's two estimates, then its
+        # load offset and body mass estimates (issue 12)
+        assert len(names) == 26
         for k in names:
             units = f[k].attrs["units"]
             desc = f[k].attrs["description"]
