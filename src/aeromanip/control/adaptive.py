@@ -18,9 +18,9 @@ mass, load point, link CoMs) at every arm update, so that the arm's torque, the 
 ``tau_arm`` and ``J_tot`` (control/controller.py ``rotational_model``) and the position loop's
 hover thrust (``m_tot = m_h + m_arm + m_L``) all use them; the attitude law itself is the
 backstepping of control/attitude.py. The body's estimate is not written: it serves (A7) only.
-Fed into the hover thrust it cost 4.4 % more rms position error on the known-load grab
-(10 seeds), because the position loop's integral already absorbs a constant weight error, and
-the first seconds' estimate is noise on it.
+Fed into the hover thrust it cost 5.0 % more rms position error on the known-load grab
+(1.331 -> 1.398 mm, 10 seeds, paired SE 0.9 %), because the position loop's integral already
+absorbs a constant weight error, and the first seconds' estimate is noise on it.
 
 Arm law: Slotine-Li adaptive computed torque on the fixed-base arm (the body held still, gravity
 in body axes). With ``e = theta - theta_d`` (the quintic reference, control/arm_control.py):
