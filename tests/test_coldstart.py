@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from aeromanip import _jit
-from aeromanip.control.controller import SCOPE_ALL, SCOPE_COMMON
-from aeromanip.control.layout import C_KIND, KIND_BACKSTEPPING_FF
+from aeromanip.control.controller import SCOPE_ALL, SCOPE_COMMON, SCOPE_FIXED
+from aeromanip.control.layout import C_KIND, KIND_BACKSTEPPING_ADAPTIVE, KIND_BACKSTEPPING_FF
 from aeromanip.model.layout import P_N_ROT
 from aeromanip.runner import resolve
 from aeromanip.sim import loop as S
@@ -36,12 +36,24 @@ def _setup(vehicle: str | None = None, controller: str = "backstepping"):
     return closed_loop(cfg, controller)
 
 
-@pytest.mark.parametrize("controller", ["backstepping", "pd"])
-def test_paper_vehicle_takes_the_common_variant(controller: str) -> None:
+@pytest.mark.parametrize("controller", ["backstepping", "pd", "pd-ff"])
+def test_paper_vehicle_with_a_fixed_model_law_takes_the_fixed_variant(controller: str) -> None:
+    """The paper's runs compile neither the feed-forward, nor the general arm, nor the adaptive law."""
     s = _setup(None, controller)
-    assert S.scope_for(s.cpar[C_KIND], s.par, s.mpar) == SCOPE_COMMON
+    assert S.scope_for(s.cpar[C_KIND], s.par, s.mpar) == SCOPE_FIXED
+    assert S.simulate_entry(PLANT_PAPER, s.cpar[C_KIND], s.par, s.mpar) is S.simulate_paper_fixed
+    assert S.simulate_entry(PLANT_FULL, s.cpar[C_KIND], s.par, s.mpar) is S.simulate_full_fixed
+    # a batch keeps one variant for a campaign of any laws: the common one
+    assert S.scope_for(s.cpar[C_KIND], s.par, s.mpar, adaptive_apart=False) == SCOPE_COMMON
+
+
+def test_the_adaptive_law_takes_the_common_variant() -> None:
+    s = _setup(None, "backstepping-adaptive")
+    assert int(s.cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE
     assert S.simulate_entry(PLANT_PAPER, s.cpar[C_KIND], s.par, s.mpar) is S.simulate_paper
     assert S.simulate_entry(PLANT_FULL, s.cpar[C_KIND], s.par, s.mpar) is S.simulate_full
+    kinds = np.array([0.0, 1.0, float(KIND_BACKSTEPPING_ADAPTIVE)])  # one such run among a batch's rows
+    assert S.scope_for(kinds, np.stack([s.par] * 3)) == SCOPE_COMMON
 
 
 def test_feedforward_takes_the_full_variant() -> None:
@@ -134,25 +146,31 @@ def _short_run(entry, s, plant=None, kind=None, duration=0.6):
     return log, metrics
 
 
-def test_common_variant_refuses_what_it_was_not_compiled_for() -> None:
-    """Asked for the feed-forward it does not hold, the common variant refuses the run at its
-    start (a status of its own), never flies it with another law; the same run in range runs."""
+@pytest.mark.parametrize(("variant", "kind"), [("simulate_paper", KIND_BACKSTEPPING_FF),
+                                               ("simulate_paper_fixed", KIND_BACKSTEPPING_FF),
+                                               ("simulate_paper_fixed", KIND_BACKSTEPPING_ADAPTIVE)])
+def test_a_variant_refuses_what_it_was_not_compiled_for(variant: str, kind: int) -> None:
+    """Asked for a law it does not hold, a variant refuses the run at its start (a status of its
+    own), never flies it with another law; the same run in range runs."""
     s = _setup()
-    log, metrics = _short_run(S.simulate_paper, s, kind=KIND_BACKSTEPPING_FF)
+    log, metrics = _short_run(getattr(S, variant), s, kind=kind)
     assert int(metrics[S.M_STATUS]) == S.STATUS_SCOPE
     assert int(metrics[S.M_STATUS_STEP]) == 0
     assert np.isnan(log).all()  # nothing was simulated
-    _, metrics = _short_run(S.simulate_paper, s)
+    _, metrics = _short_run(getattr(S, variant), s)
     assert int(metrics[S.M_STATUS]) == S.STATUS_OK
 
 
-@pytest.mark.parametrize("controller", ["backstepping", "pd"])
-def test_common_variant_equals_the_everything_loop_bit_for_bit(controller: str) -> None:
-    """The pruned variant is the same code for the laws it holds: the same log and metrics, bit for
+@pytest.mark.parametrize(("variant", "controller"), [("simulate_paper", "backstepping"), ("simulate_paper", "pd"),
+                                                     ("simulate_paper", "backstepping-adaptive"),
+                                                     ("simulate_paper_fixed", "backstepping"),
+                                                     ("simulate_paper_fixed", "pd")])
+def test_a_pruned_variant_equals_the_everything_loop_bit_for_bit(variant: str, controller: str) -> None:
+    """A pruned variant is the same code for the laws it holds: the same log and metrics, bit for
     bit, as the loop with every plant and law compiled in (noise and wind on, through the grasp
     window's start)."""
     s = _setup(None, controller)
-    log_a, m_a = _short_run(S.simulate_paper, s)
+    log_a, m_a = _short_run(getattr(S, variant), s)
     log_b, m_b = _short_run(S.simulate, s, plant=PLANT_PAPER)
     assert int(m_a[S.M_STATUS]) == S.STATUS_OK
     np.testing.assert_array_equal(log_a, log_b)

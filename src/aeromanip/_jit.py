@@ -119,13 +119,22 @@ def python_of(f: F) -> F:
     return done  # type: ignore[return-value]
 
 
+def compiled_or_python(f: F) -> F:
+    """``f`` itself where calling it compiles nothing (compiled in this process, or in numba's
+    cache: :func:`is_compiled_or_cached`), else :func:`python_of` ``f``: for a loop over a log's
+    rows on the Python side (the derived signals of a run file), where a compile of its own would
+    cost seconds of a cold start (``chain_fk``: 3 s) and the interpreter about 50 us a row."""
+    return f if is_compiled_or_cached(f) else python_of(f)
+
+
 log = logging.getLogger("aeromanip.jit")
 
-# What the notice promises, s: a cold `aeromanip run grab` or `reproduce` on the project's 2-core
-# machine: bench/bench_coldstart.py measured a median of 50 s of CPU for `run grab` (2026-12-22,
-# load 1.0-1.1; 95 s before aeromanip._fast_inline). A rough figure: a faster machine takes less,
-# a loaded one more.
-COLD_COMPILE_S = 50
+# What the notice promises, s of wall time: a cold `aeromanip run grab` on the project's 2-core
+# machine, bench/bench_coldstart.py (2026-12-22): 21 s with its compile spread over both cores
+# (aeromanip._parallel_compile), about 33 s in one process. A rough figure: a faster machine or
+# more cores take less, a loaded machine more.
+COLD_COMPILE_S = 33
+COLD_COMPILE_PARALLEL_S = 21
 
 
 def is_compiled_or_cached(dispatcher) -> bool:
@@ -141,10 +150,16 @@ def is_compiled_or_cached(dispatcher) -> bool:
     return os.path.exists(index)
 
 
-def announce_compile(dispatcher, seconds: float = COLD_COMPILE_S) -> bool:
+def announce_compile(dispatcher, seconds: float | None = None) -> bool:
     """Say "compiling the core once (about N s) ..." on the ``aeromanip.jit`` logger when
-    ``dispatcher`` is about to compile (a cold cache); returns whether it said so."""
+    ``dispatcher`` is about to compile (a cold cache); returns whether it said so. ``seconds``:
+    the figure to say (default: :data:`COLD_COMPILE_PARALLEL_S` where the compile may use more
+    than one process, else :data:`COLD_COMPILE_S`)."""
     if is_compiled_or_cached(dispatcher):
         return False
+    if seconds is None:
+        from aeromanip._parallel_compile import processes
+
+        seconds = COLD_COMPILE_PARALLEL_S if processes() > 1 else COLD_COMPILE_S
     log.info("compiling the core once (about %d s) ...", round(seconds))
     return True

@@ -6,13 +6,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from aeromanip._jit import compiled_or_python
 from aeromanip.model import chain as C
 from aeromanip.quat import quat_to_euler
 
+# rows below which a cold process interprets euler_series rather than compile it (0.35 s): the
+# interpreter takes about 2.5 us a row, so this many cost about as much as the compile
+_EULER_INTERPRETED_ROWS = 100_000
+
+
+def euler_series(q: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of each quaternion row, shape (N, 3): compiled, or interpreted
+    where a compile would cost more than it saves (the same numbers)."""
+    if q.shape[0] < _EULER_INTERPRETED_ROWS:
+        return compiled_or_python(_euler_series)(q)
+    return _euler_series(q)
+
 
 @njit(cache=True)
-def euler_series(q: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of each quaternion row, shape (N, 3)."""
+def _euler_series(q: np.ndarray) -> np.ndarray:
     out = np.empty((q.shape[0], 3))
     for i in range(q.shape[0]):
         e = quat_to_euler(q[i])
@@ -30,9 +42,10 @@ def inertia_series(theta: np.ndarray, chain: np.ndarray, body_inertia: np.ndarra
     out = np.empty((theta.shape[0], 3, 3))
     kin = np.zeros(C.KIN_SIZE)
     J_h = np.asarray(body_inertia, dtype=float)
+    fk, inertia = compiled_or_python(C.chain_fk), compiled_or_python(C.chain_inertia)  # no compile on a cold start
     for i in range(theta.shape[0]):
-        C.chain_fk(chain, theta[i], 0.0, kin)
-        out[i] = J_h + np.array(C.chain_inertia(kin))
+        fk(chain, theta[i], 0.0, kin)
+        out[i] = J_h + np.array(inertia(kin))
     return out
 
 
@@ -46,8 +59,9 @@ def arm_points(theta: np.ndarray, chain: np.ndarray) -> np.ndarray:
     out = np.empty((theta.shape[0], n + 2, 3))
     kin = np.zeros(C.KIN_SIZE)
     out[:, 0] = chain[C.C_PIVOT : C.C_PIVOT + 3]
+    fk = compiled_or_python(C.chain_fk)
     for i in range(theta.shape[0]):
-        C.chain_fk(chain, theta[i], 0.0, kin)
+        fk(chain, theta[i], 0.0, kin)
         v = C.kin_views(kin)
         out[i, 1 : n + 1] = v["o"]
         out[i, n + 1] = v["p_ee"]

@@ -13,7 +13,6 @@ from pathlib import Path
 from aeromanip.cli import add_vehicle_argument, seed_type
 from aeromanip.errors import AeromanipError, ResultsError
 from aeromanip.io.results import MARKER, read_run_meta
-from aeromanip.reproduce import draw_collection, reproduce, summary_table
 from aeromanip.safeio import path_stat, show_path
 
 
@@ -66,6 +65,8 @@ def register(sub: argparse._SubParsersAction, add_config: Callable[[argparse.Arg
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
+    from aeromanip.reproduce import reproduce, summary_table  # matplotlib: only for the commands that draw
+
     metrics = reproduce(
         args.out, args.config, args.overrides, args.seed, not args.no_animation, plant=args.plant, vehicle=args.vehicle
     )
@@ -121,6 +122,7 @@ def _one_line(folder: Path) -> Iterator[None]:
 
 
 def run_plot(args: argparse.Namespace) -> int:
+    from aeromanip.reproduce import draw_collection
     from aeromanip.viz.figures import scenario_figures
 
     _check(args.result)

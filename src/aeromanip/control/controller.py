@@ -286,14 +286,17 @@ def _ff_row(i: int, M, r, b, cst, nj: int, wdot, m_tot: float) -> float:
 
 
 # What a compiled controller update holds (a compile-time constant of each variant): everything
-# (SCOPE_ALL), or the common case (SCOPE_COMMON): every law but backstepping-ff, and an arm that is
-# planar about e_x (the paper's) or none. The feed-forward pulls in the full multibody assembly
-# (full_plant.assemble, CRBA, RNEA) and a general arm the chain's kinematics and computed torque:
-# together about a quarter of a cold compile that a common run never calls. The loop picks the
-# variant in Python (sim/loop.py ``simulate_entry``); a variant asked for what it does not hold
-# gives NaN (the run stops as diverged), never another law.
+# (SCOPE_ALL); the common case (SCOPE_COMMON): every law but backstepping-ff, and an arm that is
+# planar about e_x (the paper's) or none; or the common case without the adaptive law
+# (SCOPE_FIXED: the laws on a fixed model, pd, pd-ff and backstepping, as the paper's runs). The
+# feed-forward pulls in the full multibody assembly (full_plant.assemble, CRBA, RNEA) and a general
+# arm the chain's kinematics and computed torque: together about a quarter of a cold compile that a
+# common run never calls; backstepping-adaptive's estimator (adaptive.py) about a quarter of the
+# common scope's. The loop picks the variant in Python (sim/loop.py ``simulate_entry``); a variant
+# asked for what it does not hold gives NaN (the run stops as diverged), never another law.
 SCOPE_ALL = 1
 SCOPE_COMMON = 0
+SCOPE_FIXED = 2
 
 
 @kernel
@@ -420,6 +423,12 @@ def arm_update_common(t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp) -> None
     _arm_update(SCOPE_COMMON, t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp)
 
 
+@block
+def arm_update_fixed(t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp) -> None:
+    """:func:`arm_update_common` without the adaptive law (``SCOPE_FIXED``): NaN torques for it."""
+    _arm_update(SCOPE_FIXED, t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp)
+
+
 @kernel
 def _arm_update(
     scope: int,
@@ -433,6 +442,10 @@ def _arm_update(
     nj = n_joints(mpar)
     xthd = X_TH + nj
     if int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
+        if scope == SCOPE_FIXED:  # a variant without the adaptive law (the Python dispatch never asks)
+            for k in range(nj):
+                tau_j[k] = np.nan
+            return
         # Slotine-Li: learn the load and the links' first moments, written into the model that this
         # torque and the attitude and position loops use (control/adaptive.py); any chain
         adaptive_arm_torque(t, y, wp_t, wp_theta, mpar, cpar, cst, tau_j, tmp)

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit, prange
 
 from aeromanip._jit import announce_compile
+from aeromanip._parallel_compile import precompile
 from aeromanip.control.controller import SCOPE_ALL, SCOPE_COMMON
 from aeromanip.control.layout import C_KIND
 from aeromanip.model.layout import P_N_ROT
@@ -120,12 +121,20 @@ _DRIVERS = {  # (plant, scope) -> (parallel, serial)
 }
 
 
+_DRIVER_LOOPS = {  # driver -> the loop variant it runs per run
+    _batch_paper: S.simulate_paper, _serial_paper: S.simulate_paper,
+    _batch_paper_ff: S.simulate_paper_ff, _serial_paper_ff: S.simulate_paper_ff,
+    _batch_full: S.simulate_full, _serial_full: S.simulate_full,
+    _batch_full_ff: S.simulate_full_ff, _serial_full_ff: S.simulate_full_ff,
+}
+
+
 def batch_driver(plant: int, kinds, parallel: bool, *params):
     """The compiled batch driver for plant ``plant``, the controller kinds ``kinds`` of its runs
     (``CPAR[:, C_KIND]``) and their ``PAR`` and ``MPAR`` (loop.py ``scope_for``):
     :func:`simulate_batch` (or its serial twin) without the plant, compiling only that plant and
     the scope the runs need."""
-    par, ser = _DRIVERS[(plant, S.scope_for(kinds, *params))]
+    par, ser = _DRIVERS[(plant, S.scope_for(kinds, *params, adaptive_apart=False))]
     return par if parallel else ser
 
 
@@ -177,7 +186,7 @@ def uses_lanes(inputs: BatchInputs, plant: str = "paper", engine: str = "auto") 
         return False
     from aeromanip.sim import lanes  # compiled only when used
 
-    scope = S.scope_for(inputs.CPAR[:, C_KIND], inputs.PAR, inputs.MPAR)
+    scope = S.scope_for(inputs.CPAR[:, C_KIND], inputs.PAR, inputs.MPAR, adaptive_apart=False)
     ok = lanes.supports(PLANTS[plant], scope, inputs.PAR)
     if engine == "lanes" and not ok:
         raise ValueError(
@@ -206,7 +215,8 @@ def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
     ws = np.zeros((n_groups, lanes.WS_LANES))
     act = np.zeros((n_groups, lanes.LANES), dtype=np.int64)
     driver = lanes.lanes_batch if parallel else lanes.lanes_batch_serial
-    announce_compile(driver)
+    if announce_compile(driver):
+        precompile(S.CONTROL_PLAN_COMMON)
     driver(a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
            a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
     return metrics[:n_runs], log[:n_runs]
@@ -229,7 +239,8 @@ def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, par
     kb = make_rk4_buffer(nx)
     kbuf = np.zeros((n_runs,) + kb.shape)
     driver = batch_driver(PLANTS[plant], inputs.CPAR[:, C_KIND], parallel, inputs.PAR, inputs.MPAR)
-    announce_compile(driver)
+    if announce_compile(driver):
+        precompile(S.compile_plan(_DRIVER_LOOPS[driver]))  # the loop's parts on every core first
     driver(
         inputs.X.copy(), inputs.PAR.copy(), inputs.MPAR.copy(), inputs.CPAR, inputs.CST.copy(),
         inputs.SV, inputs.REF_T, inputs.REF_WP, inputs.ARM_T, inputs.ARM_WP, inputs.DIST.copy(), log, metrics, work,

@@ -9,8 +9,8 @@ instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
   compiler emits packed (ymm) instructions across the lanes. The sines and cosines of the arm's
   cumulative angles are libm calls: they run in a scalar loop of their own before the packed one;
 * the **controllers, events, metrics, log and divergence check** stay per lane and scalar: the
-  very blocks the scalar loop calls (``loop.tick_control_common``, ``loop.tick_after``,
-  ``loop.finish``), on each run's own rows;
+  scalar loop's own code (``loop.tick_control_common``, the common scope's tick that
+  ``loop.simulate_paper`` inlines, ``loop.tick_after``, ``loop.finish``), on each run's own rows;
 * lanes stay in step by masks, not branches: a lane whose run diverged, was refused or has run
   its ``n_steps`` is inactive (its controllers, record and checks are skipped, its metrics
   frozen) while the plant still steps all lanes; per-lane choices inside the plant (rotor lag or
@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from aeromanip._jit import block, kernel
+from aeromanip._jit import block, kernel, python_of
 from aeromanip.layout import Field, Layout
 from aeromanip.model.chain import (
     C_LOAD_POINT,
@@ -136,7 +136,7 @@ def supports(plant: int, scope: int, par: np.ndarray) -> bool:
     par = np.atleast_2d(par)
     if plant != PLANT_PAPER or scope != SCOPE_COMMON or par.shape[0] == 0:
         return False
-    planar_axis = getattr(chain_planar_axis, "py_func", chain_planar_axis)
+    planar_axis = python_of(chain_planar_axis)
     return bool(
         np.all(par[:, P_CHAIN + C_N] == NJ)
         and np.all(par[:, P_N_ROT] == par[0, P_N_ROT])

@@ -29,14 +29,19 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from aeromanip._jit import block, entry, kernel
+from aeromanip._jit import block, entry, kernel, python_of
+from aeromanip._parallel_compile import Job
+from aeromanip.control.adaptive import adaptive_arm_torque
 from aeromanip.control.controller import (
     SCOPE_ALL,
     SCOPE_COMMON,
+    SCOPE_FIXED,
     arm_update,
     arm_update_common,
+    arm_update_fixed,
     attitude_update,
     attitude_update_common,
     body_mass_estimate,
@@ -50,6 +55,7 @@ from aeromanip.control.layout import (
     C_DT_POS,
     C_KIND,
     C_USE_QUAT_FILTER,
+    KIND_BACKSTEPPING_ADAPTIVE,
     KIND_BACKSTEPPING_FF,
     N_REF,
     R_POSITION,
@@ -545,8 +551,10 @@ def _tick_controllers(
         if ext & EXT_ARM == 0:
             if scope == SCOPE_ALL:
                 arm_update(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
-            else:
+            elif scope == SCOPE_COMMON:
                 arm_update_common(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
+            else:
+                arm_update_fixed(t, y, arm_t, arm_wp, mpar, cpar, cst, tau_j, tmp)
         if ext & EXT_ATTITUDE == 0:
             if scope == SCOPE_ALL:
                 flags = attitude_update(y, mpar, cpar, cst, wrench, f_cmd, tmp)
@@ -744,6 +752,16 @@ def in_common_scope(cpar: np.ndarray, par: np.ndarray, mpar: np.ndarray) -> bool
 
 
 @kernel
+def in_scope(scope: int, cpar: np.ndarray, par: np.ndarray, mpar: np.ndarray) -> bool:
+    """Whether a run fits the controller scope ``scope`` (controller.py ``SCOPE_*``)."""
+    if scope == SCOPE_ALL:
+        return True
+    if scope == SCOPE_FIXED and int(cpar[C_KIND]) == KIND_BACKSTEPPING_ADAPTIVE:
+        return False
+    return in_common_scope(cpar, par, mpar)
+
+
+@kernel
 def _simulate(
     plant: int,
     scope: int,
@@ -771,7 +789,7 @@ def _simulate(
     nj = n_joints(par)
     n_steps = int(sv[SV_N_STEPS])
     start(x, sv, dist, metrics, work)
-    if scope == SCOPE_COMMON and not in_common_scope(cpar, par, mpar):
+    if not in_scope(scope, cpar, par, mpar):
         # the Python dispatch never asks this; a saturating allocation would turn the NaN of a law
         # left out into finite thrust, so the run is refused here rather than flown with another law
         metrics[M_STATUS] = STATUS_SCOPE
@@ -782,8 +800,8 @@ def _simulate(
     for k in range(n_steps + 1):
         if scope == SCOPE_ALL:
             tick_control(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
-        else:
-            tick_control_common(k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
+        else:  # inlined: one compiled function fewer on the cold start's longest chain, the same speed
+            _tick_control(scope, k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work)
         if k == n_steps:
             break
         if plant == PLANT_PAPER and scope == SCOPE_ALL:
@@ -847,6 +865,13 @@ def simulate_paper(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, di
 
 
 @entry
+def simulate_paper_fixed(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work, kbuf):
+    """:func:`simulate` on the paper plant, pd, pd-ff and backstepping (the paper's runs)."""
+    _simulate(PLANT_PAPER, SCOPE_FIXED, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics,
+              work, kbuf)
+
+
+@entry
 def simulate_paper_ff(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work, kbuf):
     """:func:`simulate` on the paper plant, every law."""
     _simulate(PLANT_PAPER, SCOPE_ALL, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics,
@@ -861,6 +886,13 @@ def simulate_full(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dis
 
 
 @entry
+def simulate_full_fixed(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work, kbuf):
+    """:func:`simulate` on the full multibody plant, pd, pd-ff and backstepping."""
+    _simulate(PLANT_FULL, SCOPE_FIXED, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics,
+              work, kbuf)
+
+
+@entry
 def simulate_full_ff(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics, work, kbuf) -> None:
     """:func:`simulate` on the full multibody plant, every law."""
     _simulate(PLANT_FULL, SCOPE_ALL, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics,
@@ -868,24 +900,31 @@ def simulate_full_ff(x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, 
 
 
 SIMULATE_VARIANTS = {
+    (PLANT_PAPER, SCOPE_FIXED): simulate_paper_fixed,
     (PLANT_PAPER, SCOPE_COMMON): simulate_paper,
     (PLANT_PAPER, SCOPE_ALL): simulate_paper_ff,
+    (PLANT_FULL, SCOPE_FIXED): simulate_full_fixed,
     (PLANT_FULL, SCOPE_COMMON): simulate_full,
     (PLANT_FULL, SCOPE_ALL): simulate_full_ff,
 }
 
 
-def scope_for(kinds, *params) -> int:
+def scope_for(kinds, *params, adaptive_apart: bool = True) -> int:
     """The scope (controller.py ``SCOPE_*``) that runs with controller kinds ``kinds``
     (``cpar[C_KIND]`` values) and parameter vectors ``params`` (``par`` and ``mpar``, one vector
-    or one row per run each) need: ``SCOPE_COMMON`` when none uses backstepping-ff and every arm
-    is planar about e_x (the paper's), else ``SCOPE_ALL``."""
-    if any(int(k) == KIND_BACKSTEPPING_FF for k in np.ravel(kinds)):
+    or one row per run each) need: ``SCOPE_ALL`` when one uses backstepping-ff or an arm is not
+    planar about e_x (the paper's is); else ``SCOPE_FIXED`` when none uses backstepping-adaptive
+    and ``adaptive_apart`` (a single run: the estimator is about a quarter of a cold compile),
+    else ``SCOPE_COMMON`` (the batch engines: one variant for a campaign of any laws)."""
+    kinds = np.ravel(kinds)
+    if any(int(k) == KIND_BACKSTEPPING_FF for k in kinds):
         return SCOPE_ALL
-    planar_axis = getattr(chain_planar_axis, "py_func", chain_planar_axis)  # a flag: no compile for it
+    planar_axis = python_of(chain_planar_axis)  # a flag: no compile for it
     for p in params:
         if any(planar_axis(row[P_CHAIN : P_CHAIN + CHAIN_SIZE]) != 0 for row in np.atleast_2d(p)):
             return SCOPE_ALL
+    if adaptive_apart and not any(int(k) == KIND_BACKSTEPPING_ADAPTIVE for k in kinds):
+        return SCOPE_FIXED
     return SCOPE_COMMON
 
 
@@ -894,3 +933,61 @@ def simulate_entry(plant: int, kinds, *params):
     controller kinds ``kinds`` and their ``par`` and ``mpar`` (:func:`scope_for`), called as
     :func:`simulate` without the plant: only that plant and that scope are compiled."""
     return SIMULATE_VARIANTS[(plant, scope_for(kinds, *params))]
+
+
+# ---- the parts of each variant that a cold start compiles in parallel (aeromanip._parallel_compile) ----
+
+_V = numba.types.float64[::1]  # a float vector (every slice the loop passes is contiguous)
+_M = numba.types.float64[:, ::1]
+_I, _F, _B = numba.types.int64, numba.types.float64, numba.types.boolean
+_ARM_SIG = (_F, _V, _V, _M, _V, _V, _V, _V, _V)
+_LOOP_ARGS = (_V, _V, _V, _V, _V, _V, _V, _M, _V, _M, _V, _M, _V, _V)  # x .. work, as simulate_* takes them
+_CONTROL_PARTS = ("attitude", "arm", "position", "measure", "log_row", "release")
+
+
+def _control_jobs(arm: Job) -> tuple[Job, ...]:
+    """The parts of the controllers' tick (:func:`_tick_control`), the arm's being ``arm``. The
+    weights are a cold compile's seconds of each (``bench/bench_coldstart.py --breakdown``, 2-core
+    machine); they only order the work."""
+    return (
+        Job("attitude", 6.1, ((attitude_update_common, (_V,) * 7),)),
+        arm,
+        Job("position", 1.1, ((position_update, (_V,) * 5),)),
+        Job("measure", 1.8, ((measure, (_V, _V, _V, _I, _I)),)),
+        Job("log_row", 1.4, ((_write_log_row, (_V, _F, _V, _V, _V, _V, _V, _V, _F, _V, _V, _I, _I, _B, _B)),)),
+        Job("release", 1.5, ((tick_release, (_I, _V, _V, _V, _V, _V, _V, _V)),)),
+    )
+
+
+def _loop_jobs(loop, plant_step, arm: Job) -> tuple[Job, ...]:
+    """A ``simulate_*`` variant's jobs: its controllers' parts (:func:`_control_jobs`) and its
+    plant's RK4 step, then the loop itself once they are cached (the tick inlined into it, and
+    the small blocks it compiles on the way)."""
+    return (
+        *_control_jobs(arm),
+        Job("plant", 7.1, ((plant_step, (_V, _V, _V, _V, _V, _F, _M)),)),
+        Job("loop", 6.1, ((loop, (*_LOOP_ARGS, _M)),), after=(*_CONTROL_PARTS, "plant")),
+    )
+
+
+_ARM_FIXED = Job("arm", 3.3, ((arm_update_fixed, _ARM_SIG),))
+# the adaptive estimator first, in the same helper: arm_update_common then loads it from the cache
+_ARM_COMMON = Job("arm", 15.3, ((adaptive_arm_torque, _ARM_SIG), (arm_update_common, _ARM_SIG)))
+COMPILE_PLANS = {
+    simulate_paper_fixed: _loop_jobs(simulate_paper_fixed, rk4_step_paper_planar, _ARM_FIXED),
+    simulate_paper: _loop_jobs(simulate_paper, rk4_step_paper_planar, _ARM_COMMON),
+    simulate_full_fixed: _loop_jobs(simulate_full_fixed, rk4_step_full, _ARM_FIXED),
+    simulate_full: _loop_jobs(simulate_full, rk4_step_full, _ARM_COMMON),
+}
+# the lane engine's controllers: the parts, then the block it calls per run and step
+CONTROL_PLAN_COMMON = (
+    *_control_jobs(_ARM_COMMON),
+    Job("tick", 3.4, ((tick_control_common, (_I, *_LOOP_ARGS)),), after=_CONTROL_PARTS),
+)
+
+
+def compile_plan(entry) -> tuple[Job, ...]:
+    """The jobs that :func:`aeromanip._parallel_compile.precompile` spreads over the cores on a
+    cold start of ``entry`` (a ``simulate_*`` variant); empty for a variant without a plan (the
+    variants with every law: rare)."""
+    return COMPILE_PLANS.get(entry, ())

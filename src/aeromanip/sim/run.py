@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aeromanip._jit import announce_compile
+from aeromanip._jit import announce_compile, python_of
+from aeromanip._parallel_compile import precompile
 from aeromanip.config.schema import Config
 from aeromanip.control.controller import make_controller_state
 from aeromanip.control.gains import build_cpar
@@ -179,7 +180,7 @@ def simulate_settings(
     left untouched (its arrays are copied)."""
     x = setup.x0.copy()
     n = int(setup.par[P_N_ROT])
-    nj = int(n_joints(setup.par))
+    nj = int(python_of(n_joints)(setup.par))  # interpreted: no compile of its own on a cold start
     n_steps = int(sv[S.SV_N_STEPS])
     log_every = int(sv[S.SV_LOG_EVERY])
     rows = n_steps // log_every + 1 if with_log else 0
@@ -200,7 +201,8 @@ def simulate_settings(
         )
         return _trajectory(log, metrics, sv, n_steps, log_every, with_log, x.size, n)
     entry = S.simulate_entry(PLANTS[plant], setup.cpar[C_KIND], setup.par, setup.mpar)
-    announce_compile(entry)
+    if announce_compile(entry):
+        precompile(S.compile_plan(entry))  # a cold cache: its parts on every core first
     entry(
         x,
         setup.par.copy(),
