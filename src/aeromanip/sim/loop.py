@@ -84,7 +84,7 @@ from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step_full, rk4_step_paper, rk4_step_paper_planar
 from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
 from aeromanip.sim.plants import PLANT_FULL, PLANT_PAPER
-from aeromanip.sim.rng import normal, normal_pair
+from aeromanip.sim.rng import normal, normal_pair_call
 
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
 MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controller state
@@ -323,12 +323,12 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
     if sp == 0.0 and sv_ == 0.0 and sa == 0.0 and sg == 0.0 and se == 0.0 and ser == 0.0:
         return
     seed = int(sv[SV_SEED])
-    n0, n1 = normal_pair(seed, _ST_NOISE, k)
-    n2, n3 = normal_pair(seed, _ST_NOISE + 2, k)
-    n4, n5 = normal_pair(seed, _ST_NOISE + 4, k)
-    n6, n7 = normal_pair(seed, _ST_NOISE + 6, k)
-    n8, n9 = normal_pair(seed, _ST_NOISE + 8, k)
-    n10, n11 = normal_pair(seed, _ST_NOISE + 10, k)
+    n0, n1 = normal_pair_call(seed, _ST_NOISE, k)
+    n2, n3 = normal_pair_call(seed, _ST_NOISE + 2, k)
+    n4, n5 = normal_pair_call(seed, _ST_NOISE + 4, k)
+    n6, n7 = normal_pair_call(seed, _ST_NOISE + 6, k)
+    n8, n9 = normal_pair_call(seed, _ST_NOISE + 8, k)
+    n10, n11 = normal_pair_call(seed, _ST_NOISE + 10, k)
     y[X_P] += sp * n0
     y[X_P + 1] += sp * n1
     y[X_P + 2] += sp * n2
@@ -347,8 +347,8 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
     for p in range((nj + 1) // 2):
         st_a = _ST_NOISE + 12 if p == 0 else _ST_JOINTS_MORE + 2 * (p - 1)
         st_r = _ST_NOISE + 14 if p == 0 else _ST_JOINTS_MORE + 8 + 2 * (p - 1)
-        a0, a1 = normal_pair(seed, st_a, k)
-        r0, r1 = normal_pair(seed, st_r, k)
+        a0, a1 = normal_pair_call(seed, st_a, k)
+        r0, r1 = normal_pair_call(seed, st_r, k)
         j = 2 * p
         y[X_TH + j] += se * a0
         y[xthd + j] += ser * r0

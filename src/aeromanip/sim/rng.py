@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from aeromanip._jit import kernel
+from aeromanip._jit import block, kernel
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -59,3 +59,12 @@ def normal_pair(seed: int, stream: int, k: int):
     r = math.sqrt(-2.0 * math.log(u1))
     a = 2.0 * math.pi * u2
     return r * math.cos(a), r * math.sin(a)
+
+
+@block
+def normal_pair_call(seed: int, stream: int, k: int):
+    """:func:`normal_pair` compiled once as a function of its own, for a caller that draws many
+    pairs (the sensor model's eight): inlined, each pair is two hashes, a log, a sqrt and a sincos
+    more for the compiler; called, a few nanoseconds against the draw's hundreds. The same
+    operations, so the same numbers."""
+    return normal_pair(seed, stream, k)
