@@ -7,7 +7,7 @@ time, the median CPU time of the child (user + system: less sensitive to a loade
 wall) and, where ``perf`` can count them, the median user-space instructions (independent of
 load), plus the 1-minute load average at start and end.
 
-    python bench/bench_coldstart.py [--rounds 3] [--cmd "run grab"] [--src A/src --src B/src]
+    python bench/bench_coldstart.py [--rounds 3] [--cmd "run grab"] [--src A/src --src B/src] [--jobs 1 --jobs 2]
     python bench/bench_coldstart.py --breakdown [--top 25] [--src A/src]
 
 ``--breakdown``: one cold run per tree instead, printing where its compile time goes, per
@@ -15,6 +15,9 @@ compiled function (numba's ``numba:compile`` events): CPU seconds of its own ("s
 inference, lowering, and LLVM's optimisation and code generation of its module, which holds
 the callees it links in again) and with its callees compiled during it ("incl"), and whether
 the first compile of it was asked from Python (a top-level compile, "top").
+
+``--jobs N`` (repeatable) runs every tree once per value of ``AEROMANIP_COMPILE_JOBS`` (the
+compile's processes, aeromanip._parallel_compile; 1: serial), interleaved with the rest.
 
 ``--src`` defaults to this checkout's ``src``; give a second one (e.g. an exported copy of
 main's sources) for a before/after comparison. The run's metrics.json of every tree and round
@@ -86,9 +89,13 @@ def _perf_available() -> bool:
     return r.returncode == 0 and "instructions" in r.stderr and "not supported" not in r.stderr
 
 
-def one_run(src: str, cmd: list[str], cache: str, out: str, perf: bool) -> tuple[float, float, float | None]:
-    """(wall s, child CPU s, user instructions or None) of one run of ``aeromanip cmd``."""
+def one_run(src: str, cmd: list[str], cache: str, out: str, perf: bool,
+            jobs: int | None = None) -> tuple[float, float, float | None]:
+    """(wall s, child CPU s, user instructions or None) of one run of ``aeromanip cmd``; CPU
+    includes the compile's helper processes. ``jobs``: ``AEROMANIP_COMPILE_JOBS`` for it."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=src, MPLBACKEND="Agg")
+    if jobs is not None:
+        env["AEROMANIP_COMPILE_JOBS"] = str(jobs)
     argv = [sys.executable, "-m", "aeromanip", *cmd, "--out", out]
     stat = os.path.join(cache, "perf.txt")
     if perf:
@@ -115,8 +122,16 @@ def main() -> None:
     ap.add_argument("--src", action="append", help="a source tree (PYTHONPATH) to time; repeatable")
     ap.add_argument("--breakdown", action="store_true", help="where the compile time goes, per function")
     ap.add_argument("--top", type=int, default=25, help="rows of --breakdown")
+    ap.add_argument("--jobs", type=int, action="append",
+                    help="AEROMANIP_COMPILE_JOBS for each tree (repeatable: every tree runs once per value, "
+                         "interleaved; unset by default: every CPU)")
     args = ap.parse_args()
     srcs = args.src or [str(ROOT / "src")]
+    variants = [(src, jobs) for src in srcs for jobs in (args.jobs or [None])]
+
+    def label(v: tuple[str, int | None]) -> str:
+        return v[0] if v[1] is None else f"{v[0]} [jobs={v[1]}]"
+
     cmd = shlex.split(args.cmd)
     if args.breakdown:
         for src in srcs:
@@ -124,21 +139,22 @@ def main() -> None:
         return
     perf = _perf_available()
     print(f"load at start: {os.getloadavg()[0]:.2f}; command: aeromanip {args.cmd}; perf counting: {perf}")
-    results: dict[str, list[tuple[float, float, float | None]]] = {s: [] for s in srcs}
+    results: dict[str, list[tuple[float, float, float | None]]] = {label(v): [] for v in variants}
     outs: list[Path] = []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for i, src in enumerate(srcs):
+            for i, (src, jobs) in enumerate(variants):
                 cache = tempfile.mkdtemp(dir=tmp)
                 out = os.path.join(tmp, f"out-{i}-{r}")
-                res = one_run(src, cmd, cache, out, perf)
-                results[src].append(res)
+                res = one_run(src, cmd, cache, out, perf, jobs)
+                results[label((src, jobs))].append(res)
                 outs.append(Path(out))
                 ins = f", {res[2] / 1e9:.1f} G instructions" if res[2] else ""
-                print(f"round {r} {src}: cold {res[0]:.1f} s wall, {res[1]:.1f} s CPU{ins}", flush=True)
+                print(f"round {r} {label((src, jobs))}: cold {res[0]:.1f} s wall, {res[1]:.1f} s CPU{ins}", flush=True)
                 if r == 0 and i == 0:
-                    warm = one_run(src, cmd, cache, out + "-warm", False)
-                    print(f"round {r} {src}: warm {warm[0]:.1f} s wall, {warm[1]:.1f} s CPU", flush=True)
+                    warm = one_run(src, cmd, cache, out + "-warm", False, jobs)
+                    print(f"round {r} {label((src, jobs))}: warm {warm[0]:.1f} s wall, {warm[1]:.1f} s CPU",
+                          flush=True)
         if cmd[0] == "run":
             same = all(filecmp.cmp(outs[0] / "metrics.json", o / "metrics.json", shallow=False) for o in outs)
             print(f"metrics identical: {same}")
