@@ -22,7 +22,7 @@ caller from its cached LLVM module, as on every warm start. ``bench/bench_coldst
 the run's metrics byte for byte across trees; the tests compare a run compiled this way with one
 compiled in the test process, bit for bit.
 
-Helpers are plain ``python -m aeromanip._parallel_compile`` processes (no fork: a parent with
+Helpers are plain ``python`` processes running :func:`_worker` (no fork: a parent with
 threads, like a Dask worker or a notebook, stays safe), as many as the CPUs this process may use
 (``os.sched_getaffinity``), at most 4; the process that asked only waits. ``AEROMANIP_COMPILE_JOBS`` sets the
 number (1: no helpers, the serial compile). A helper that fails, dies or cannot start changes
@@ -138,15 +138,25 @@ def _message(job: Job) -> bytes:
     return struct.pack("<I", len(data)) + data
 
 
+# A helper imports this very package (the folder holding it first on its path, as in this process,
+# without touching PYTHONPATH, which would put that folder ahead of the standard library for every
+# import), then runs _worker.
+_PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
+_HELPER_MAIN = (
+    "import sys; sys.path.insert(0, sys.argv[1]); from aeromanip._parallel_compile import _worker; "
+    "raise SystemExit(_worker())"
+)
+
+
 class _Helper:
     """One helper process: it reads jobs from its stdin, compiles each into the cache and answers
     one line (``ok`` or ``fail ...``) per job on its stdout."""
 
-    def __init__(self, env: dict[str, str]) -> None:
+    def __init__(self) -> None:
         import numba
 
-        self.proc = subprocess.Popen([sys.executable, "-m", "aeromanip._parallel_compile"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
+        self.proc = subprocess.Popen([sys.executable, "-c", _HELPER_MAIN, _PACKAGE_ROOT], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         self.job: Job | None = None
         self._send(pickle.dumps(numba.config.CACHE_DIR))  # type: ignore[attr-defined]
 
@@ -196,7 +206,7 @@ def precompile(plan: Plan) -> int:
     one process is allowed, on Windows, in a Dask worker, or where nothing is pending. Never
     raises for a helper's failure: what a helper did not compile compiles in this process when
     it is called."""
-    if (processes() < 2 or os.name == "nt" or _in_dask_worker()  # selectors take no pipes on Windows
+    if (processes() < 2 or os.name == "nt" or not sys.executable or _in_dask_worker()  # Windows: no pipe selectors
             or not all(hasattr(d, "py_func") for j in plan for d, _ in j.steps)):
         return 0
     todo = {j.name: j for j in plan if not _cached(j)}
@@ -204,9 +214,6 @@ def precompile(plan: Plan) -> int:
         return 0
     order = ranks(plan)
     done = {j.name for j in plan if j.name not in todo}
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])  # the folder holding the package, for the helpers' imports
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
     helpers: list[_Helper] = []
     compiled = 0
     t0 = time.perf_counter()
@@ -214,7 +221,7 @@ def precompile(plan: Plan) -> int:
     try:
         for _ in range(min(processes(), len(todo))):
             try:
-                helpers.append(_Helper(env))
+                helpers.append(_Helper())
             except OSError as e:
                 log.debug("parallel compile: a helper did not start (%s)", e)
         idle = list(helpers)
@@ -295,5 +302,3 @@ def _worker() -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(_worker())
