@@ -94,9 +94,54 @@ def test_a_bad_number_of_processes_means_one_with_a_warning(monkeypatch, caplog)
     assert "AEROMANIP_COMPILE_JOBS='many' is not an integer" in caplog.text
 
 
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="Linux only")
 def test_unset_the_number_of_processes_is_the_cpus_this_process_may_use_at_most_4(monkeypatch) -> None:
     monkeypatch.delenv("AEROMANIP_COMPILE_JOBS", raising=False)
+    monkeypatch.setattr(P, "_cpu_quota", lambda: 1 << 16)
     assert P.processes() == min(len(os.sched_getaffinity(0)), 4)
+
+
+def test_a_cpu_quota_caps_the_processes(monkeypatch) -> None:
+    monkeypatch.delenv("AEROMANIP_COMPILE_JOBS", raising=False)
+    monkeypatch.setattr(P, "_cpu_quota", lambda: 1)
+    assert P.processes() == 1
+    assert not P.available()
+
+
+def test_independent_jobs_are_all_waited_for(tmp_path, monkeypatch) -> None:
+    """Two jobs no job waits for: both are compiled before precompile returns (none is cut short
+    when the last one has been handed out)."""
+    monkeypatch.setenv("AEROMANIP_COMPILE_JOBS", "2")
+    mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_free")
+    f8 = (numba.float64,)
+    plan = (P.Job("leaf", 1.0, ((mod.leaf, f8),)), P.Job("caller", 1.0, ((mod.caller, f8),)))
+    assert P.precompile(plan) == 2
+    assert _jit.is_compiled_or_cached(mod.leaf) and _jit.is_compiled_or_cached(mod.caller)
+
+
+def test_edited_sources_start_no_helper(tmp_path, monkeypatch, caplog) -> None:
+    """Sources that changed after this process imported them: a helper would compile the files on
+    disk, not the code this process runs, into a folder keyed by the old sources."""
+    monkeypatch.setenv("AEROMANIP_COMPILE_JOBS", "2")
+    mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_edited")
+    monkeypatch.setattr(_jit, "SOURCE_HASH", "0" * 16)
+    with caplog.at_level(logging.DEBUG, logger="aeromanip.jit"):
+        assert P.precompile(_plan(mod)) == 0
+    assert "the sources changed since they were imported" in caplog.text
+    assert not _jit.is_compiled_or_cached(mod.leaf)
+
+
+def test_a_helper_declines_a_job_whose_cache_folder_is_not_the_callers(tmp_path, monkeypatch, caplog) -> None:
+    """numba's cache folder changed after the functions were made: their caches stay where they
+    were, so a helper (which would cache into the new folder) declines rather than fill a folder
+    this process never reads."""
+    monkeypatch.setenv("AEROMANIP_COMPILE_JOBS", "2")
+    mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_moved")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "elsewhere"))
+    with caplog.at_level(logging.DEBUG, logger="aeromanip.jit"):
+        assert P.precompile(_plan(mod)) == 0
+    assert "caches in" in caplog.text
+    assert not (tmp_path / "elsewhere").exists() or not any((tmp_path / "elsewhere").rglob("*.nbi"))
 
 
 def test_helpers_compile_a_callee_and_then_its_caller_into_the_cache(tmp_path, monkeypatch) -> None:
@@ -119,7 +164,7 @@ def test_a_failing_helper_changes_nothing_but_the_time(tmp_path, monkeypatch, ca
     mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_unreachable", on_path=False)
     with caplog.at_level(logging.DEBUG, logger="aeromanip.jit"):
         assert P.precompile(_plan(mod)) == 0
-    assert "failed in a helper (fail ModuleNotFoundError" in caplog.text
+    assert "leaf failed in a helper (ModuleNotFoundError" in caplog.text
     assert not _jit.is_compiled_or_cached(mod.caller)
     assert mod.caller(1.5) == 4.0
     assert mod.caller.stats.cache_misses  # compiled here
@@ -157,43 +202,50 @@ COLD_RUN = textwrap.dedent(
         def on_end(self, e):
             pass
     ev.register("numba:compile", L())
-    helped = []
+    helped = [0]
     pre = R.precompile
     R.precompile = lambda plan: helped.append(pre(plan)) or helped[-1]
     from aeromanip.runner import run_scenario
-    out = {}
-    for controller in sys.argv[1:]:
+    out = []
+    for arg in sys.argv[1:]:
+        controller, plant = arg.split("@")
         here.clear()
-        r = run_scenario("hover", controller, overrides=["simulation.duration=0.3"])
-        out[controller] = {"metrics": r.trajectory.metrics.tolist(), "here": sorted(set(here)), "helped": helped[-1]}
+        r = run_scenario("hover", controller, plant=plant, overrides=["simulation.duration=0.3"])
+        out.append({"metrics": r.trajectory.metrics.tolist(), "here": sorted(set(here)), "helped": helped[-1]})
+        helped.append(0)
     print(json.dumps(out))
     """
 )
 
 
-def test_a_cold_run_compiles_no_planned_part_in_its_own_process(tmp_path) -> None:
-    """In a fresh cache with two processes, a run of each variant with a plan (pd and
-    backstepping: the fixed-model laws; backstepping-adaptive: the common scope) has every part
-    compiled by the helpers: its own process compiles none of them (so the plan's signatures are
-    the ones the loop asks for), and the numbers equal this process's run bit for bit."""
-    from aeromanip.runner import run_scenario
-
-    controllers = ["backstepping", "backstepping-adaptive"]
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), AEROMANIP_COMPILE_JOBS="2")
+def _cold_runs(tmp_path: Path, jobs: int, runs: list[str]) -> list[dict]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / f"cache-{jobs}"), AEROMANIP_COMPILE_JOBS=str(jobs))
     env["PYTHONPATH"] = str(Path(_jit.__file__).resolve().parents[1])
-    r = subprocess.run([sys.executable, "-c", COLD_RUN, *controllers], env=env, capture_output=True, text=True,
-                       check=False)
+    r = subprocess.run([sys.executable, "-c", COLD_RUN, *runs], env=env, capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    cached: set = set()  # what the runs before compiled: the second plan shares most parts with the first
-    for controller, variant in [("backstepping", S.simulate_paper_fixed), ("backstepping-adaptive", S.simulate_paper)]:
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_a_cold_run_compiles_no_planned_part_in_its_own_process(tmp_path) -> None:
+    """In a fresh cache with two helpers, a run of three variants with a plan (backstepping on the
+    paper plant and on the full plant: the fixed-model laws; backstepping-adaptive: the common
+    scope) has every part compiled by the helpers: its own process compiles none of them (so the
+    plan's signatures are the ones the loop asks for). The numbers equal those of the same runs
+    compiled in one process (a fresh cache of its own) bit for bit."""
+    runs = ["backstepping@paper", "backstepping@full", "backstepping-adaptive@paper"]
+    variants = [S.simulate_paper_fixed, S.simulate_full_fixed, S.simulate_paper]
+    parallel = _cold_runs(tmp_path, 2, runs)
+    serial = _cold_runs(tmp_path, 1, runs)
+    cached: set = set()  # what the runs before compiled: later plans share most parts with the first
+    for run, variant, par, ser in zip(runs, variants, parallel, serial, strict=True):
         plan = S.compile_plan(variant)
         planned = {d.py_func.__qualname__ for job in plan for d, _ in job.steps}
-        assert out[controller]["helped"] == sum(any(d not in cached for d, _ in job.steps) for job in plan)
+        new = {d.py_func.__qualname__ for job in plan for d, _ in job.steps if d not in cached}
+        assert par["helped"] == sum(any(d not in cached for d, _ in job.steps) for job in plan), run
         cached |= {d for job in plan for d, _ in job.steps}
-        assert not planned & set(out[controller]["here"]), out[controller]["here"]
-        mine = run_scenario("hover", controller, overrides=["simulation.duration=0.3"]).trajectory.metrics
-        np.testing.assert_array_equal(np.array(out[controller]["metrics"]), mine)
+        assert not planned & set(par["here"]), (run, par["here"])
+        assert ser["helped"] == 0 and new <= set(ser["here"]), run  # one process: it compiled them itself
+        np.testing.assert_array_equal(np.array(par["metrics"]), np.array(ser["metrics"]))
 
 
 def test_a_dask_worker_starts_no_helper(tmp_path, monkeypatch) -> None:

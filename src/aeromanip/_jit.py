@@ -47,6 +47,9 @@ def source_hash() -> str:
     return h.hexdigest()[:16]
 
 
+SOURCE_HASH = source_hash()  # of the sources this process imported: its cache folder's key
+
+
 def _source_keyed_cache_dir() -> str:
     """A numba cache folder keyed by the hash of every source file of the package.
 
@@ -60,9 +63,9 @@ def _source_keyed_cache_dir() -> str:
     never run stale compiled code there either."""
     user = os.environ.get("NUMBA_CACHE_DIR")
     if user:
-        return str(Path(user) / f"aeromanip-{source_hash()}")
+        return str(Path(user) / f"aeromanip-{SOURCE_HASH}")
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "aeromanip"
-    return str(base / f"numba-{source_hash()}")
+    return str(base / f"numba-{SOURCE_HASH}")
 
 
 numba.config.CACHE_DIR = _source_keyed_cache_dir()
@@ -150,16 +153,17 @@ def is_compiled_or_cached(dispatcher) -> bool:
     return os.path.exists(index)
 
 
-def announce_compile(dispatcher, seconds: float | None = None) -> bool:
+def announce_compile(dispatcher, seconds: float | None = None, parallel: bool = False) -> bool:
     """Say "compiling the core once (about N s) ..." on the ``aeromanip.jit`` logger when
     ``dispatcher`` is about to compile (a cold cache); returns whether it said so. ``seconds``:
-    the figure to say (default: :data:`COLD_COMPILE_PARALLEL_S` where the compile may use more
-    than one process, else :data:`COLD_COMPILE_S`)."""
+    the figure to say (default: :data:`COLD_COMPILE_PARALLEL_S` where ``parallel`` (the caller
+    has a plan for :mod:`aeromanip._parallel_compile`) and helpers can run here, else
+    :data:`COLD_COMPILE_S`)."""
     if is_compiled_or_cached(dispatcher):
         return False
     if seconds is None:
-        from aeromanip._parallel_compile import processes
+        from aeromanip._parallel_compile import available
 
-        seconds = COLD_COMPILE_PARALLEL_S if processes() > 1 else COLD_COMPILE_S
+        seconds = COLD_COMPILE_PARALLEL_S if parallel and available() else COLD_COMPILE_S
     log.info("compiling the core once (about %d s) ...", round(seconds))
     return True

@@ -27,9 +27,18 @@ threads, like a Dask worker or a notebook, stays safe), as many as the CPUs this
 (``os.sched_getaffinity``), at most 4; the process that asked only waits. ``AEROMANIP_COMPILE_JOBS`` sets the
 number (1: no helpers, the serial compile). A helper that fails, dies or cannot start changes
 nothing but the time: what it did not compile is compiled by the process that asked, when it
-calls the function. They cost CPU of their own (starting Python and numba, the cache written and
-read again): measured, a cold ``run grab`` on 2 cores takes 21 s of wall time and 33 s of CPU
-against 33 s and 33 s in one process.
+calls the function. A helper compiles only for the same sources as the process that asked (the
+hash of the package's files that keys the cache, aeromanip._jit) and only into the folders its
+dispatchers cache in; otherwise it declines the job. Measured (``bench/bench_coldstart.py
+--jobs 2 --jobs 1``, 2-core machine): a cold ``run grab`` takes 20.1 s of wall time and 31.8 s
+of CPU with two helpers, 31.7 s and 31.9 s in one process: the helpers' own start (Python,
+numba) is within the noise of the CPU time.
+
+numba writes a function's cache index without a lock (read, add the entry, write back). Two
+helpers compiling the same callee with the same signature write the same entry, which is safe;
+with different signatures one entry could be lost or point at the other's data. No function in
+today's plans is reached by two jobs with different signatures; a plan that adds one should give
+that callee a job of its own.
 """
 
 from __future__ import annotations
@@ -52,7 +61,9 @@ log = logging.getLogger("aeromanip.jit")
 Step = tuple[Any, tuple]  # (dispatcher, numba signature)
 
 _ENV = "AEROMANIP_COMPILE_JOBS"
-_TIMEOUT_S = 900.0  # helpers still compiling after this are stopped (what is left compiles in this process)
+# helpers still compiling after this many times the plan's weight (at least 300 s) are stopped:
+# what they did not finish compiles in this process
+_TIMEOUT_FACTOR, _TIMEOUT_MIN_S = 10.0, 300.0
 
 
 @dataclass(frozen=True)
@@ -89,7 +100,27 @@ def processes() -> int:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         cpus = os.cpu_count() or 1
-    return max(1, min(cpus, _DEFAULT_MAX))
+    return max(1, min(cpus, _cpu_quota(), _DEFAULT_MAX))
+
+
+def _cpu_quota() -> int:
+    """The CPUs a cgroup v2 quota allows this process (a container's ``--cpus``), rounded up;
+    large where there is none or it cannot be read."""
+    try:
+        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text().split()[:2]
+        if quota != "max":
+            return max(1, -(-int(quota) // int(period)))
+    except (OSError, ValueError):
+        pass
+    return 1 << 16
+
+
+def available() -> bool:
+    """Whether helpers can run here: more than one process allowed (:func:`processes`), not on
+    Windows (no selectors on pipes), not in a frozen or embedded application (``sys.executable``
+    would start the application, not Python), not in a Dask worker."""
+    return (processes() > 1 and os.name != "nt" and bool(sys.executable) and not getattr(sys, "frozen", False)
+            and not _in_dask_worker())
 
 
 def _in_dask_worker() -> bool:
@@ -132,9 +163,14 @@ def _cached(job: Job) -> bool:
     return all(is_compiled_or_cached(d) for d, _ in job.steps)
 
 
+def _cache_path(dispatcher: Any) -> str | None:
+    """The folder numba caches ``dispatcher`` in (fixed when it was made; numba internals)."""
+    return getattr(getattr(dispatcher, "_cache", None), "_cache_path", None)
+
+
 def _message(job: Job) -> bytes:
-    steps = [(d.py_func.__module__, d.py_func.__qualname__, sig) for d, sig in job.steps]
-    data = pickle.dumps(steps)
+    steps = [(d.py_func.__module__, d.py_func.__qualname__, sig, _cache_path(d)) for d, sig in job.steps]
+    data = pickle.dumps((job.name, steps))
     return struct.pack("<I", len(data)) + data
 
 
@@ -158,7 +194,9 @@ class _Helper:
         self.proc = subprocess.Popen([sys.executable, "-c", _HELPER_MAIN, _PACKAGE_ROOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         self.job: Job | None = None
-        self._send(pickle.dumps(numba.config.CACHE_DIR))  # type: ignore[attr-defined]
+        from aeromanip._jit import SOURCE_HASH
+
+        self._send(pickle.dumps((numba.config.CACHE_DIR, SOURCE_HASH)))  # type: ignore[attr-defined]
 
     def _send(self, data: bytes) -> None:
         assert self.proc.stdin is not None
@@ -172,14 +210,17 @@ class _Helper:
         self.proc.stdin.flush()
 
     def answer(self) -> bool | None:
-        """The answer to the job it holds: True (compiled), False (failed), None (it died)."""
-        assert self.proc.stdout is not None
+        """The answer to the job it holds: True (compiled), False (failed), None (it died, or
+        answered for another job: then it is of no further use)."""
+        assert self.proc.stdout is not None and self.job is not None
         line = self.proc.stdout.readline()
-        if not line:
+        word, _, rest = line.decode(errors="replace").strip().partition(" ")
+        name, _, why = rest.partition(" ")
+        if word not in ("ok", "fail") or name != self.job.name:
+            log.debug("parallel compile: a helper died or answered %r for %s", line[:200], self.job.name)
             return None
-        if not line.startswith(b"ok"):
-            log.debug("parallel compile: %s failed in a helper (%s); it compiles here", self.job and self.job.name,
-                      line.decode(errors="replace").strip())
+        if word == "fail":
+            log.debug("parallel compile: %s failed in a helper (%s); it compiles here", name, why)
             return False
         return True
 
@@ -206,26 +247,33 @@ def precompile(plan: Plan) -> int:
     one process is allowed, on Windows, in a Dask worker, or where nothing is pending. Never
     raises for a helper's failure: what a helper did not compile compiles in this process when
     it is called."""
-    if (processes() < 2 or os.name == "nt" or not sys.executable or _in_dask_worker()  # Windows: no pipe selectors
-            or not all(hasattr(d, "py_func") for j in plan for d, _ in j.steps)):
+    if not available() or not all(hasattr(d, "py_func") for j in plan for d, _ in j.steps):
         return 0
+    from aeromanip._jit import SOURCE_HASH, source_hash
+
     todo = {j.name: j for j in plan if not _cached(j)}
     if len(todo) < 2:
+        return 0
+    if source_hash() != SOURCE_HASH:  # edited since this process imported them: helpers would compile other code
+        log.debug("parallel compile: the sources changed since they were imported; compiling here")
         return 0
     order = ranks(plan)
     done = {j.name for j in plan if j.name not in todo}
     helpers: list[_Helper] = []
+    started: list[_Helper] = []  # every helper, for the clean-up (a dead one leaves helpers)
     compiled = 0
+    timeout_s = max(_TIMEOUT_MIN_S, _TIMEOUT_FACTOR * sum(j.weight for j in plan))
     t0 = time.perf_counter()
     sel = selectors.DefaultSelector()
     try:
         for _ in range(min(processes(), len(todo))):
             try:
                 helpers.append(_Helper())
+                started.append(helpers[-1])
             except OSError as e:
                 log.debug("parallel compile: a helper did not start (%s)", e)
         idle = list(helpers)
-        while todo and helpers:
+        while helpers and (todo or any(h.job is not None for h in helpers)):
             ready = [j for j in todo.values() if all(a in done for a in j.after)]
             ready.sort(key=lambda j: order[j.name], reverse=True)
             while ready and idle:
@@ -242,9 +290,9 @@ def precompile(plan: Plan) -> int:
             busy = [h for h in helpers if h.job is not None]
             if not busy:
                 break  # nothing ready and nothing running: a job waits for one outside the plan
-            timeout = _TIMEOUT_S - (time.perf_counter() - t0)
+            timeout = timeout_s - (time.perf_counter() - t0)
             if timeout <= 0:
-                log.debug("parallel compile: stopped after %.0f s", _TIMEOUT_S)
+                log.debug("parallel compile: stopped after %.0f s", timeout_s)
                 break
             for key, _ in sel.select(timeout=timeout):
                 h = key.data
@@ -261,7 +309,7 @@ def precompile(plan: Plan) -> int:
         return compiled
     finally:
         sel.close()
-        for h in helpers:
+        for h in started:
             h.stop()
 
 
@@ -285,19 +333,26 @@ def _worker() -> int:
 
     import aeromanip._jit  # noqa: F401  (sets numba's cache folder, which the parent's folder then replaces)
 
+    cache_dir, parent_hash = pickle.loads(first)
     # the parent's folder, before any module of the jobs makes its dispatchers (numba's config has no stubs)
-    numba.config.CACHE_DIR = pickle.loads(first)  # type: ignore[attr-defined]
+    numba.config.CACHE_DIR = cache_dir  # type: ignore[attr-defined]
+    same_sources = aeromanip._jit.SOURCE_HASH == parent_hash
     while (data := _read(stdin)) is not None:
+        name, steps = pickle.loads(data)
         try:
-            for module, qualname, sig in pickle.loads(data):
+            if not same_sources:  # the files on disk are not the code the parent runs
+                raise RuntimeError("the sources differ from the parent's")
+            for module, qualname, sig, path in steps:
                 obj: Any = importlib.import_module(module)
                 for part in qualname.split("."):
                     obj = getattr(obj, part)
+                if path != _cache_path(obj):  # the parent would not find it
+                    raise RuntimeError(f"{qualname} caches in {_cache_path(obj)}, the parent in {path}")
                 obj.compile(sig)
         except Exception as e:  # reported to the parent, which compiles the part itself
-            stdout.write(f"fail {type(e).__name__}: {e}".replace("\n", " ")[:500].encode() + b"\n")
+            stdout.write(f"fail {name} {type(e).__name__}: {e}".replace("\n", " ")[:500].encode() + b"\n")
         else:
-            stdout.write(b"ok\n")
+            stdout.write(f"ok {name}\n".encode())
         stdout.flush()
     return 0
 

@@ -215,7 +215,7 @@ def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
     ws = np.zeros((n_groups, lanes.WS_LANES))
     act = np.zeros((n_groups, lanes.LANES), dtype=np.int64)
     driver = lanes.lanes_batch if parallel else lanes.lanes_batch_serial
-    if announce_compile(driver):
+    if announce_compile(driver, seconds=70):  # mostly the lane engine's own group function, in one process
         precompile(S.CONTROL_PLAN_COMMON)
     driver(a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
            a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
@@ -239,8 +239,9 @@ def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, par
     kb = make_rk4_buffer(nx)
     kbuf = np.zeros((n_runs,) + kb.shape)
     driver = batch_driver(PLANTS[plant], inputs.CPAR[:, C_KIND], parallel, inputs.PAR, inputs.MPAR)
-    if announce_compile(driver):
-        precompile(S.compile_plan(_DRIVER_LOOPS[driver]))  # the loop's parts on every core first
+    plan = S.compile_plan(_DRIVER_LOOPS[driver])
+    if announce_compile(driver, parallel=bool(plan)):
+        precompile(plan)  # the loop's parts on every core first
     driver(
         inputs.X.copy(), inputs.PAR.copy(), inputs.MPAR.copy(), inputs.CPAR, inputs.CST.copy(),
         inputs.SV, inputs.REF_T, inputs.REF_WP, inputs.ARM_T, inputs.ARM_WP, inputs.DIST.copy(), log, metrics, work,

@@ -201,8 +201,9 @@ def simulate_settings(
         )
         return _trajectory(log, metrics, sv, n_steps, log_every, with_log, x.size, n)
     entry = S.simulate_entry(PLANTS[plant], setup.cpar[C_KIND], setup.par, setup.mpar)
-    if announce_compile(entry):
-        precompile(S.compile_plan(entry))  # a cold cache: its parts on every core first
+    plan = S.compile_plan(entry)
+    if announce_compile(entry, parallel=bool(plan)):
+        precompile(plan)  # a cold cache: its parts on every core first
     entry(
         x,
         setup.par.copy(),
