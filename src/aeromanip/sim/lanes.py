@@ -77,6 +77,7 @@ from aeromanip.model.layout import (
     X_W,
 )
 from aeromanip.model.linalg import add, cross, dot, mat_add, matvec, point_inertia, scale, solve2, solve3
+from aeromanip.model.trig import REDUCTION_LIMIT, sincos_poly
 from aeromanip.quat import quat_derivative, rotmat
 from aeromanip.sim import loop as S
 
@@ -103,6 +104,9 @@ LANE_WORKSPACE = Layout(
         Field("tau_j", NJ * LANES, "N m", "joint torque commands held over the step"),
         Field("dist", N_DIST * LANES, "mixed", "disturbance (model DISTURBANCE): force, torque, wind"),
         Field("dt", LANES, "s", "the physics step"),
+        Field("dt_x", NX_MAX * LANES, "s", "the physics step, repeated for each state entry"),
+        Field("h6_x", NX_MAX * LANES, "s", "the physics step / 6, repeated for each state entry"),
+        Field("phi", NJ * LANES, "rad", "each cumulative joint angle of the stage"),
         Field("trig", 2 * NJ * LANES, "1", "cos, sin of each cumulative joint angle of the stage"),
         Field("wrench", 6 * LANES, "mixed", "the rotors' body wrench of the stage: F (N), tau (N m)"),
         Field("par", N_PAR * LANES, "mixed", "the plant's parameter vector (model PARAMS)"),
@@ -118,6 +122,9 @@ OFC = LANE_WORKSPACE.offset("f_cmd")
 OTJ = LANE_WORKSPACE.offset("tau_j")
 ODIST = LANE_WORKSPACE.offset("dist")
 ODT = LANE_WORKSPACE.offset("dt")
+ODTX = LANE_WORKSPACE.offset("dt_x")
+OH6X = LANE_WORKSPACE.offset("h6_x")
+OPHI = LANE_WORKSPACE.offset("phi")
 OTRIG = LANE_WORKSPACE.offset("trig")
 OWR = LANE_WORKSPACE.offset("wrench")
 OP = LANE_WORKSPACE.offset("par")
@@ -148,33 +155,83 @@ def supports(plant: int, scope: int, par: np.ndarray) -> bool:
 def _lane_trig(ws: np.ndarray, xo: int) -> None:
     """cos, sin of the cumulative joint angles ``phi_k = sum_{j<=k} sign_j theta_j`` of the state at
     ``xo`` (chain._planar_link's, in its order): libm calls, kept out of the packed loop."""
-    for lane in range(LANES):
-        phi = 0.0
-        for k in range(NJ):
-            phi += ws[_PC + (CHAIN_HEAD + k * CHAIN_STRIDE + CJ_AXIS_SIGN) * LANES + lane] * ws[
-                xo + (X_TH + k) * LANES + lane]
+    for k in range(NJ):
+        for lane in range(LANES):
+            phi = 0.0
+            for j in range(k + 1):
+                phi += ws[_PC + (CHAIN_HEAD + j * CHAIN_STRIDE + CJ_AXIS_SIGN) * LANES + lane] * ws[
+                    xo + (X_TH + j) * LANES + lane]
+            s, c = sincos_poly(phi)
+            ws[OPHI + k * LANES + lane] = phi
+            ws[OTRIG + (2 * k) * LANES + lane] = c
+            ws[OTRIG + (2 * k + 1) * LANES + lane] = s
+    # trig.sincos's large-angle branch, outside the packed loop: a lane with |phi| beyond the
+    # reduction's range (a run far off, about to be stopped) takes libm
+    for j in range(NJ * LANES):
+        phi = ws[OPHI + j]
+        if abs(phi) > REDUCTION_LIMIT:
+            k = j // LANES
+            lane = j % LANES
             ws[OTRIG + (2 * k) * LANES + lane] = math.cos(phi)
             ws[OTRIG + (2 * k + 1) * LANES + lane] = math.sin(phi)
 
 
 @kernel
+def _lane_rotor_slot(ws: np.ndarray, xo: int, do: int, nr: int, lane: int, i: int, lag: bool, f_min: float,
+                     f_max: float, t_rot: float) -> float:
+    """Rotor slot ``i`` of lane ``lane`` (:func:`_lane_rotors`): its lag rate into ``do``, and its
+    acting thrust (0 past the rotor count)."""
+    clipped = min(f_max, max(f_min, ws[OFC + i * LANES + lane]))
+    xf = ws[xo + (X_ROT + i) * LANES + lane]
+    # divided in every lane and selected (a lane without lag divides by 0 and drops it): a
+    # division under a condition would not be packed
+    rate = (clipped - xf) / t_rot
+    ws[do + (X_ROT + i) * LANES + lane] = rate if lag else 0.0
+    fi = xf if lag else clipped
+    return fi if i < nr else 0.0
+
+
+@kernel
 def _lane_rotors(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
     """rotors.acting_wrench per lane: the acting thrust (lag state, or the saturated command without
-    lag, chosen per lane) summed into ``B f`` in rotor order, and the lag rates into ``do``."""
-    for r in range(6):
-        for lane in range(LANES):
-            ws[OWR + r * LANES + lane] = 0.0
-    for i in range(nr):
-        for lane in range(LANES):
-            t_rot = ws[OP + P_T_ROT * LANES + lane]
-            fc = ws[OFC + i * LANES + lane]
-            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], fc))
-            xf = ws[xo + (X_ROT + i) * LANES + lane]
-            lag = t_rot > 0.0
-            fi = xf if lag else clipped
-            ws[do + (X_ROT + i) * LANES + lane] = (clipped - xf) / t_rot if lag else 0.0
-            for r in range(6):
-                ws[OWR + r * LANES + lane] += ws[OP + (P_ALLOC + r * MAX_ROTORS + i) * LANES + lane] * fi
+    lag, chosen per lane) summed into ``B f`` in rotor order, and the lag rates into ``do``.
+
+    The loop over the lanes is the only loop, its body straight-line code over the MAX_ROTORS (12)
+    slots written out (a slot past the rotor count adds 0 to the sums, exactly: they start at
+    +0): the compiler then packs the lanes. A loop over the rotors inside, or outside with the
+    sums in memory, stayed scalar or peeled lanes off into masked code (vmaskmovpd)."""
+    for lane in range(LANES):
+        t_rot = ws[OP + P_T_ROT * LANES + lane]
+        f_max = ws[OP + P_F_MAX * LANES + lane]
+        f_min = ws[OP + P_F_MIN * LANES + lane]
+        lag = t_rot > 0.0
+        f0 = _lane_rotor_slot(ws, xo, do, nr, lane, 0, lag, f_min, f_max, t_rot)
+        f1 = _lane_rotor_slot(ws, xo, do, nr, lane, 1, lag, f_min, f_max, t_rot)
+        f2 = _lane_rotor_slot(ws, xo, do, nr, lane, 2, lag, f_min, f_max, t_rot)
+        f3 = _lane_rotor_slot(ws, xo, do, nr, lane, 3, lag, f_min, f_max, t_rot)
+        f4 = _lane_rotor_slot(ws, xo, do, nr, lane, 4, lag, f_min, f_max, t_rot)
+        f5 = _lane_rotor_slot(ws, xo, do, nr, lane, 5, lag, f_min, f_max, t_rot)
+        f6 = _lane_rotor_slot(ws, xo, do, nr, lane, 6, lag, f_min, f_max, t_rot)
+        f7 = _lane_rotor_slot(ws, xo, do, nr, lane, 7, lag, f_min, f_max, t_rot)
+        f8 = _lane_rotor_slot(ws, xo, do, nr, lane, 8, lag, f_min, f_max, t_rot)
+        f9 = _lane_rotor_slot(ws, xo, do, nr, lane, 9, lag, f_min, f_max, t_rot)
+        f10 = _lane_rotor_slot(ws, xo, do, nr, lane, 10, lag, f_min, f_max, t_rot)
+        f11 = _lane_rotor_slot(ws, xo, do, nr, lane, 11, lag, f_min, f_max, t_rot)
+        for r in range(6):
+            pa = OP + (P_ALLOC + r * MAX_ROTORS) * LANES + lane
+            w = 0.0 + ws[pa] * f0
+            w += ws[pa + LANES] * f1
+            w += ws[pa + 2 * LANES] * f2
+            w += ws[pa + 3 * LANES] * f3
+            w += ws[pa + 4 * LANES] * f4
+            w += ws[pa + 5 * LANES] * f5
+            w += ws[pa + 6 * LANES] * f6
+            w += ws[pa + 7 * LANES] * f7
+            w += ws[pa + 8 * LANES] * f8
+            w += ws[pa + 9 * LANES] * f9
+            w += ws[pa + 10 * LANES] * f10
+            w += ws[pa + 11 * LANES] * f11
+            ws[OWR + r * LANES + lane] = w
 
 
 @kernel
@@ -219,7 +276,7 @@ def _lane_with_load(ws: np.ndarray, k: int, lane: int, o, c: float, s: float, m:
     m2 = m + m_load
     h2 = add(h, scale(pl, m_load))
     J2 = _sym_add(J, point_inertia(m_load, pl))
-    on = int(tip) == k and m_load != 0.0
+    on = (tip == float(k)) & (m_load != 0.0)  # float compare, no branch: packed
     if on:
         return m2, h2, J2
     return m, h, J
@@ -392,35 +449,37 @@ def lanes_rk4(ws: np.ndarray, nx: int, nr: int) -> None:
     """integrator._rk4_step of the paper plant for every lane of the workspace ``ws``: the state at
     ``OX`` advanced by one step of each lane's ``dt`` (inputs held), the quaternion renormalised and,
     for lanes without rotor lag, the thrust state set to the saturated command."""
+    # the stage sums over all NX_MAX entries of all lanes as one flat loop (past the state's nx
+    # the entries hold values no one reads), each lane's dt and dt / 6 repeated per entry: one
+    # array, constant offsets and bounds, so the compiler packs it. With a loop over the lanes
+    # inside one over the entries, it unrolled the lanes in scalar code.
     _lane_derivative(ws, OX, OK1, nr)
-    for i in range(nx):
-        for lane in range(LANES):
-            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + 0.5 * ws[ODT + lane] * ws[OK1 + i * LANES + lane]
+    for j in range(NX_MAX * LANES):
+        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * ws[OK1 + j]
     _lane_derivative(ws, OXT, OK2, nr)
-    for i in range(nx):
-        for lane in range(LANES):
-            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + 0.5 * ws[ODT + lane] * ws[OK2 + i * LANES + lane]
+    for j in range(NX_MAX * LANES):
+        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * ws[OK2 + j]
     _lane_derivative(ws, OXT, OK3, nr)
-    for i in range(nx):
-        for lane in range(LANES):
-            ws[OXT + i * LANES + lane] = ws[OX + i * LANES + lane] + ws[ODT + lane] * ws[OK3 + i * LANES + lane]
+    for j in range(NX_MAX * LANES):
+        ws[OXT + j] = ws[OX + j] + ws[ODTX + j] * ws[OK3 + j]
     _lane_derivative(ws, OXT, OK4, nr)
-    for i in range(nx):
-        for lane in range(LANES):
-            h6 = ws[ODT + lane] / 6.0
-            j = i * LANES + lane
-            ws[OX + j] += h6 * (ws[OK1 + j] + 2.0 * (ws[OK2 + j] + ws[OK3 + j]) + ws[OK4 + j])
+    for j in range(NX_MAX * LANES):
+        ws[OX + j] += ws[OH6X + j] * (ws[OK1 + j] + 2.0 * (ws[OK2 + j] + ws[OK3 + j]) + ws[OK4 + j])
     for lane in range(LANES):
         q0 = OX + X_Q * LANES + lane
         n = math.sqrt(ws[q0] ** 2 + ws[q0 + LANES] ** 2 + ws[q0 + 2 * LANES] ** 2 + ws[q0 + 3 * LANES] ** 2)
-        for k in range(4):
-            ws[q0 + k * LANES] /= n
-    for i in range(nr):
-        for lane in range(LANES):
-            fc = ws[OFC + i * LANES + lane]
-            clipped = min(ws[OP + P_F_MAX * LANES + lane], max(ws[OP + P_F_MIN * LANES + lane], fc))
+        ws[q0] /= n
+        ws[q0 + LANES] /= n
+        ws[q0 + 2 * LANES] /= n
+        ws[q0 + 3 * LANES] /= n
+    for lane in range(LANES):
+        no_lag = ws[OP + P_T_ROT * LANES + lane] <= 0.0
+        f_max = ws[OP + P_F_MAX * LANES + lane]
+        f_min = ws[OP + P_F_MIN * LANES + lane]
+        for i in range(nr):
+            clipped = min(f_max, max(f_min, ws[OFC + i * LANES + lane]))
             j = OX + (X_ROT + i) * LANES + lane
-            ws[j] = clipped if ws[OP + P_T_ROT * LANES + lane] <= 0.0 else ws[j]
+            ws[j] = clipped if no_lag else ws[j]
 
 
 @block
@@ -447,6 +506,9 @@ def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DI
         for i in range(nx):
             ws[OX + i * LANES + lane] = X[r, i]
         ws[ODT + lane] = SV[r, S.SV_DT]
+        for i in range(NX_MAX):
+            ws[ODTX + i * LANES + lane] = SV[r, S.SV_DT]
+            ws[OH6X + i * LANES + lane] = SV[r, S.SV_DT] / 6.0
     for k in range(k_end + 1):
         n_active = 0
         for lane in range(LANES):
