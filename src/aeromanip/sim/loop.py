@@ -84,7 +84,7 @@ from aeromanip.quat import quat_mul, quat_normalized, rotate, tilt_angle
 from aeromanip.sim.integrator import rk4_step_full, rk4_step_paper, rk4_step_paper_planar
 from aeromanip.sim.layout import LOG_ROW, METRICS, SENSOR_NOISE, SETTINGS, WORK
 from aeromanip.sim.plants import PLANT_FULL, PLANT_PAPER
-from aeromanip.sim.rng import normal, normal_pair_call
+from aeromanip.sim.rng import normal, normal_pair_call, normal_pairs_into
 
 MODE_POSITION = 0  # position loop computes thrust and q_d^o
 MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controller state
@@ -312,8 +312,6 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
     (rate_1, rate_2), a being the small attitude error; further joints in pairs (theta_3,
     theta_4), ... from stream ``_ST_JOINTS_MORE``, their rates from ``_ST_JOINTS_MORE + 8`` (the
     paper's two joints keep their streams). Without noise nothing is drawn."""
-    for i in range(x.shape[0]):
-        y[i] = x[i]
     sp = sv[SV_NOISE + SN_POSITION]
     sv_ = sv[SV_NOISE + SN_VELOCITY]
     sa = sv[SV_NOISE + SN_ATTITUDE]
@@ -321,14 +319,28 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
     se = sv[SV_NOISE + SN_ENCODER]
     ser = sv[SV_NOISE + SN_ENCODER_RATE]
     if sp == 0.0 and sv_ == 0.0 and sa == 0.0 and sg == 0.0 and se == 0.0 and ser == 0.0:
+        for i in range(x.shape[0]):
+            y[i] = x[i]
         return
     seed = int(sv[SV_SEED])
-    n0, n1 = normal_pair_call(seed, _ST_NOISE, k)
-    n2, n3 = normal_pair_call(seed, _ST_NOISE + 2, k)
-    n4, n5 = normal_pair_call(seed, _ST_NOISE + 4, k)
-    n6, n7 = normal_pair_call(seed, _ST_NOISE + 6, k)
-    n8, n9 = normal_pair_call(seed, _ST_NOISE + 8, k)
-    n10, n11 = normal_pair_call(seed, _ST_NOISE + 10, k)
+    # the first eight pairs (streams _ST_NOISE + 2 p) drawn together, packed, into y as scratch
+    # before y is filled (a state has room: 13 rigid-body entries and a rotor state per rotor);
+    # a vehicle without joints does not use the last two, drawn all the same
+    if y.shape[0] >= 16:
+        normal_pairs_into(seed, _ST_NOISE, k, 8, y)
+        n0, n1, n2, n3, n4, n5, n6, n7 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+        n8, n9, n10, n11, n12, n13, n14, n15 = y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]
+    else:
+        n0, n1 = normal_pair_call(seed, _ST_NOISE, k)
+        n2, n3 = normal_pair_call(seed, _ST_NOISE + 2, k)
+        n4, n5 = normal_pair_call(seed, _ST_NOISE + 4, k)
+        n6, n7 = normal_pair_call(seed, _ST_NOISE + 6, k)
+        n8, n9 = normal_pair_call(seed, _ST_NOISE + 8, k)
+        n10, n11 = normal_pair_call(seed, _ST_NOISE + 10, k)
+        n12, n13 = normal_pair_call(seed, _ST_NOISE + 12, k)
+        n14, n15 = normal_pair_call(seed, _ST_NOISE + 14, k)
+    for i in range(x.shape[0]):
+        y[i] = x[i]
     y[X_P] += sp * n0
     y[X_P + 1] += sp * n1
     y[X_P + 2] += sp * n2
@@ -345,10 +357,11 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
             y[X_Q + i] = qn[i]
     xthd = X_TH + nj
     for p in range((nj + 1) // 2):
-        st_a = _ST_NOISE + 12 if p == 0 else _ST_JOINTS_MORE + 2 * (p - 1)
-        st_r = _ST_NOISE + 14 if p == 0 else _ST_JOINTS_MORE + 8 + 2 * (p - 1)
-        a0, a1 = normal_pair_call(seed, st_a, k)
-        r0, r1 = normal_pair_call(seed, st_r, k)
+        if p == 0:
+            a0, a1, r0, r1 = n12, n13, n14, n15
+        else:
+            a0, a1 = normal_pair_call(seed, _ST_JOINTS_MORE + 2 * (p - 1), k)
+            r0, r1 = normal_pair_call(seed, _ST_JOINTS_MORE + 8 + 2 * (p - 1), k)
         j = 2 * p
         y[X_TH + j] += se * a0
         y[xthd + j] += ser * r0

@@ -5,7 +5,10 @@ Sample ``k`` of stream ``s`` under seed ``seed`` is a pure function of the three
 so a run draws the same numbers whether it runs alone, in a batch or in any chunk on any
 worker, and no generator state is shared between runs. (SplitMix64 is the seeding generator
 of xoshiro; its output passes BigCrush, and as a counter-based hash it needs no state.)
-Normal deviates come from the Box-Muller transform of two uniforms.
+Normal deviates come from the Box-Muller transform of two uniforms; its sine and cosine are
+model/trig.py's ``sincos_poly`` (the angle is in (0, 2 pi)): arithmetic without calls, so that
+:func:`normal_pairs_into` packs several pairs into vector instructions, and the same numbers in
+every function here.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import math
 import numpy as np
 
 from aeromanip._jit import block, kernel
+from aeromanip.model.trig import sincos_poly
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -46,7 +50,7 @@ def normal(seed: int, stream: int, k: int) -> float:
     """A standard normal deviate for (seed, stream, counter) by Box-Muller."""
     u1 = uniform(seed, stream, 2 * k)
     u2 = uniform(seed, stream, 2 * k + 1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return math.sqrt(-2.0 * math.log(u1)) * sincos_poly(2.0 * math.pi * u2)[1]
 
 
 @kernel
@@ -57,8 +61,27 @@ def normal_pair(seed: int, stream: int, k: int):
     u1 = uniform(seed, stream, 2 * k)
     u2 = uniform(seed, stream, 2 * k + 1)
     r = math.sqrt(-2.0 * math.log(u1))
-    a = 2.0 * math.pi * u2
-    return r * math.cos(a), r * math.sin(a)
+    s, c = sincos_poly(2.0 * math.pi * u2)
+    return r * c, r * s
+
+
+@kernel
+def normal_pairs_into(seed: int, stream0: int, k: int, n: int, out: np.ndarray) -> None:
+    """:func:`normal_pair` of streams ``stream0 + 2 p``, ``p = 0 .. n - 1``, at counter ``k`` into
+    ``out[2 p], out[2 p + 1]``: the same operations, so the same numbers, in three loops over the
+    pairs (the hashes; the logarithms, libm calls; the square roots and sincos) so that the first
+    and the last are packed. One pair alone is a chain of dependent operations (about 40 ns);
+    eight packed cost a fraction of eight in turn."""
+    for p in range(n):
+        out[2 * p] = uniform(seed, stream0 + 2 * p, 2 * k)
+        out[2 * p + 1] = uniform(seed, stream0 + 2 * p, 2 * k + 1)
+    for p in range(n):
+        out[2 * p] = -2.0 * math.log(out[2 * p])
+    for p in range(n):
+        r = math.sqrt(out[2 * p])
+        s, c = sincos_poly(2.0 * math.pi * out[2 * p + 1])
+        out[2 * p] = r * c
+        out[2 * p + 1] = r * s
 
 
 @block
