@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from aeromanip._jit import kernel
+from aeromanip._jit import block, kernel
 
 REDUCTION_LIMIT = 1.0e5  # rad; the two-round reduction is exact far beyond (|n| < 2^20)
 
@@ -88,7 +88,9 @@ def sincos_poly(x: float) -> tuple[float, float]:
     return (1.0 - 2.0 * hi) * sin_r, ((1.0 - 2.0 * hi) * (1.0 - 2.0 * odd)) * cos_r
 
 
-@kernel
+# compiled once and called, not inlined: the plant's RK4 step alone would hold eight copies
+# (two joints, four stages), which cost a cold start 2 s; a call costs a few nanoseconds
+@block
 def sincos(x: float) -> tuple[float, float]:
     """``(sin x, cos x)``: :func:`sincos_poly`, libm beyond ``REDUCTION_LIMIT`` (within one ulp;
     NaN for infinities and NaN)."""

@@ -311,7 +311,8 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
     (p_x, p_y), (p_z, v_x), (v_y, v_z), (w_x, w_y), (w_z, a_x), (a_y, a_z), (theta_1, theta_2),
     (rate_1, rate_2), a being the small attitude error; further joints in pairs (theta_3,
     theta_4), ... from stream ``_ST_JOINTS_MORE``, their rates from ``_ST_JOINTS_MORE + 8`` (the
-    paper's two joints keep their streams). Without noise nothing is drawn."""
+    paper's two joints keep their streams). Without noise nothing is drawn. ``y`` is scratch
+    until it is filled, so it must not be ``x``."""
     sp = sv[SV_NOISE + SN_POSITION]
     sv_ = sv[SV_NOISE + SN_VELOCITY]
     sa = sv[SV_NOISE + SN_ATTITUDE]
@@ -324,21 +325,16 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
         return
     seed = int(sv[SV_SEED])
     # the first eight pairs (streams _ST_NOISE + 2 p) drawn together, packed, into y as scratch
-    # before y is filled (a state has room: 13 rigid-body entries and a rotor state per rotor);
-    # a vehicle without joints does not use the last two, drawn all the same
-    if y.shape[0] >= 16:
-        normal_pairs_into(seed, _ST_NOISE, k, 8, y)
-        n0, n1, n2, n3, n4, n5, n6, n7 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
-        n8, n9, n10, n11, n12, n13, n14, n15 = y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]
-    else:
-        n0, n1 = normal_pair_call(seed, _ST_NOISE, k)
-        n2, n3 = normal_pair_call(seed, _ST_NOISE + 2, k)
-        n4, n5 = normal_pair_call(seed, _ST_NOISE + 4, k)
-        n6, n7 = normal_pair_call(seed, _ST_NOISE + 6, k)
-        n8, n9 = normal_pair_call(seed, _ST_NOISE + 8, k)
-        n10, n11 = normal_pair_call(seed, _ST_NOISE + 10, k)
-        n12, n13 = normal_pair_call(seed, _ST_NOISE + 12, k)
-        n14, n15 = normal_pair_call(seed, _ST_NOISE + 14, k)
+    # before y is filled: a state has room (13 rigid-body entries and at least 4 rotor states;
+    # one shorter cannot come from a vehicle, and is measured as NaN, so that its run stops as
+    # diverged rather than run on wrong numbers). Without joints the last two pairs go unused.
+    if y.shape[0] < 16:
+        for i in range(y.shape[0]):
+            y[i] = np.nan
+        return
+    normal_pairs_into(seed, _ST_NOISE, k, 8, y)
+    n0, n1, n2, n3, n4, n5, n6, n7 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+    n8, n9, n10, n11, n12, n13, n14, n15 = y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]
     for i in range(x.shape[0]):
         y[i] = x[i]
     y[X_P] += sp * n0

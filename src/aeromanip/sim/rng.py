@@ -6,9 +6,10 @@ so a run draws the same numbers whether it runs alone, in a batch or in any chun
 worker, and no generator state is shared between runs. (SplitMix64 is the seeding generator
 of xoshiro; its output passes BigCrush, and as a counter-based hash it needs no state.)
 Normal deviates come from the Box-Muller transform of two uniforms; its sine and cosine are
-model/trig.py's ``sincos_poly`` (the angle is in (0, 2 pi)): arithmetic without calls, so that
-:func:`normal_pairs_into` packs several pairs into vector instructions, and the same numbers in
-every function here.
+model/trig.py's (the angle is in (0, 2 pi), where ``sincos`` is ``sincos_poly``): arithmetic, so
+that :func:`normal_pairs_into` packs several pairs into vector instructions with ``sincos_poly``
+inlined, while the single draws call the compiled ``sincos`` (cheaper to compile) for the same
+numbers.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import math
 import numpy as np
 
 from aeromanip._jit import block, kernel
-from aeromanip.model.trig import sincos_poly
+from aeromanip.model.trig import sincos, sincos_poly
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -50,7 +51,7 @@ def normal(seed: int, stream: int, k: int) -> float:
     """A standard normal deviate for (seed, stream, counter) by Box-Muller."""
     u1 = uniform(seed, stream, 2 * k)
     u2 = uniform(seed, stream, 2 * k + 1)
-    return math.sqrt(-2.0 * math.log(u1)) * sincos_poly(2.0 * math.pi * u2)[1]
+    return math.sqrt(-2.0 * math.log(u1)) * sincos(2.0 * math.pi * u2)[1]
 
 
 @kernel
@@ -61,7 +62,7 @@ def normal_pair(seed: int, stream: int, k: int):
     u1 = uniform(seed, stream, 2 * k)
     u2 = uniform(seed, stream, 2 * k + 1)
     r = math.sqrt(-2.0 * math.log(u1))
-    s, c = sincos_poly(2.0 * math.pi * u2)
+    s, c = sincos(2.0 * math.pi * u2)
     return r * c, r * s
 
 
