@@ -10,7 +10,7 @@ import pytest
 from numba import njit
 
 from aeromanip._jit import python_of
-from aeromanip.model.trig import REDUCTION_LIMIT, sincos, sincos_poly
+from aeromanip.model.trig import REDUCTION_LIMIT, sincos, sincos_inline, sincos_poly
 
 
 @njit(cache=False, error_model="numpy")
@@ -24,6 +24,12 @@ def _eval_poly_loop(x, s, c):
     # the shape of the lane engine's loop: no branch, no call, so the compiler packs it
     for i in range(x.shape[0]):
         s[i], c[i] = sincos_poly(x[i])
+
+
+@njit(cache=False, error_model="numpy")
+def _eval_inline(x, s, c):
+    for i in range(x.shape[0]):
+        s[i], c[i] = sincos_inline(x[i])
 
 
 def _compiled(x):
@@ -99,6 +105,8 @@ def test_packed_loop_and_python_give_the_same_numbers():
     sp = np.empty_like(x)
     cp = np.empty_like(x)
     _eval_poly_loop(x, sp, cp)
+    assert np.array_equal(s, sp) and np.array_equal(c, cp)
+    _eval_inline(x, sp, cp)
     assert np.array_equal(s, sp) and np.array_equal(c, cp)
     py = python_of(sincos)
     assert all(py(float(v)) == (a, b) for v, a, b in zip(x[:300], s[:300], c[:300], strict=True))

@@ -56,7 +56,7 @@ from aeromanip.model.linalg import (
     sub,
     vec3,
 )
-from aeromanip.model.trig import sincos
+from aeromanip.model.trig import sincos_inline
 from aeromanip.vehicle.spec import MAX_JOINTS, ArmSpec
 from aeromanip.vehicle.urdf import rpy_matrix
 
@@ -720,7 +720,7 @@ def _planar_link(chain: np.ndarray, c0: int, k: int, o: Vec3, cp: float, sp: flo
     xyz = vec3(chain, bk + CJ_XYZ)
     o = (o[0] + xyz[0], o[1] + cp * xyz[1] - sp * xyz[2], o[2] + sp * xyz[1] + cp * xyz[2])
     phi += sg * th_k
-    s, c = sincos(phi)
+    s, c = sincos_inline(phi)
     cl = vec3(chain, bk + CJ_COM)
     m = chain[bk + CJ_MASS]
     p = (o[0] + cl[0], o[1] + c * cl[1] - s * cl[2], o[2] + s * cl[1] + c * cl[2])
@@ -757,7 +757,7 @@ def chain_planar_tip(chain: np.ndarray, th) -> Vec3:
         xyz = vec3(chain, bk + CJ_XYZ)
         o = (o[0] + xyz[0], o[1] + c * xyz[1] - s * xyz[2], o[2] + s * xyz[1] + c * xyz[2])
         phi += chain[bk + CJ_AXIS_SIGN] * th[k]
-        s, c = sincos(phi)
+        s, c = sincos_inline(phi)
     tl = vec3(chain, C_TIP_OFFSET)
     return (o[0] + tl[0], o[1] + c * tl[1] - s * tl[2], o[2] + s * tl[1] + c * tl[2])
 

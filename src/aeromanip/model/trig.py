@@ -16,9 +16,9 @@ written without calls, branches or integer conversions, so a loop over lanes vec
 The result is within one unit in the last place of the exact value (fdlibm's bound; checked
 against libm and against exact values in tests/test_trig.py), but it is not libm's value bit for
 bit: a run's numbers move at that level against libm (the README's *Performance* section says how
-much the paper vehicle's metrics moved). :func:`sincos` adds the large-argument branch: beyond
-:data:`REDUCTION_LIMIT` it calls libm, so any finite angle gets a correct result; infinities and
-NaN give NaN, as libm does.
+much the paper vehicle's metrics moved). :func:`sincos_inline` (and its compiled twin
+:func:`sincos`) adds the large-argument branch: beyond :data:`REDUCTION_LIMIT` it calls libm, so
+any finite angle gets a correct result; infinities and NaN give NaN, as libm does.
 """
 
 from __future__ import annotations
@@ -88,12 +88,19 @@ def sincos_poly(x: float) -> tuple[float, float]:
     return (1.0 - 2.0 * hi) * sin_r, ((1.0 - 2.0 * hi) * (1.0 - 2.0 * odd)) * cos_r
 
 
-# compiled once and called, not inlined: the plant's RK4 step alone would hold eight copies
-# (two joints, four stages), which cost a cold start 2 s; a call costs a few nanoseconds
-@block
-def sincos(x: float) -> tuple[float, float]:
+@kernel
+def sincos_inline(x: float) -> tuple[float, float]:
     """``(sin x, cos x)``: :func:`sincos_poly`, libm beyond ``REDUCTION_LIMIT`` (within one ulp;
-    NaN for infinities and NaN)."""
+    NaN for infinities and NaN), inlined: for the plant's and the controllers' joint angles,
+    which sit in the step's chain of dependent operations."""
     if abs(x) > REDUCTION_LIMIT:
         return math.sin(x), math.cos(x)
     return sincos_poly(x)
+
+
+# the same compiled once and called, for callers that are many but not on the step's critical
+# path (the Box-Muller draws of single deviates): inlined into each, it cost a cold start 1.4 s
+@block
+def sincos(x: float) -> tuple[float, float]:
+    """:func:`sincos_inline` as a function of its own: the same numbers."""
+    return sincos_inline(x)
