@@ -39,7 +39,7 @@ def _rk4(ws, nx, nr, n):
 @njit(**_OPTS)
 def _derivative(ws, nx, nr, n):
     for _ in range(n):
-        L._lane_derivative(ws, L.OXT, L.OK2, nr)
+        L._lane_derivative(ws, nr)
 
 
 @njit(**_OPTS)

@@ -179,7 +179,9 @@ def test_one_process_allowed_starts_no_helper(tmp_path, monkeypatch) -> None:
 
 def test_every_plan_step_has_its_functions_arity() -> None:
     """A signature per argument of each planned function (what a cold run then checks in full)."""
-    plans = [*S.COMPILE_PLANS.values(), S.CONTROL_PLAN_COMMON]
+    from aeromanip.sim import lanes
+
+    plans = [*S.COMPILE_PLANS.values(), S.CONTROL_PLAN_COMMON, lanes.COMPILE_PLAN]
     for plan in plans:
         names = [j.name for j in plan]
         assert len(set(names)) == len(names)

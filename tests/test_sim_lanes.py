@@ -114,6 +114,25 @@ def test_lanes_chunking_does_not_matter():
         _same(whole[i : i + 1], single)
 
 
+def test_lanes_threads_do_not_matter(monkeypatch):
+    """The groups spread over threads (sim/batch.py: chunks handed out as threads come free) give
+    the metrics and log of one thread bit for bit: 41 runs in 6 groups, 3 threads, one group per
+    chunk, runs of different lengths so the chunks end at different times."""
+    import numba
+
+    inp = _inputs("hover", "backstepping", n_runs=41)
+    inp.SV[:, S.SV_N_STEPS] = 100 + (37 * np.arange(41)) % 400
+    inp.SV[:, S.SV_LOG_EVERY] = 100
+    rows = int(inp.SV[:, S.SV_N_STEPS].max()) // 100 + 1
+    one_thread, log_one = run_inputs(inp, engine="lanes", log_rows=rows, parallel=False)
+    threads = min(3, numba.config.NUMBA_NUM_THREADS)
+    monkeypatch.setattr(numba, "get_num_threads", lambda: threads)
+    several, log_several = run_inputs(inp, engine="lanes", log_rows=rows, parallel=True)
+    _same(one_thread, several)
+    _same(log_one, log_several)
+    assert np.all(one_thread[:, S.M_STATUS_STEP] == inp.SV[:, S.SV_N_STEPS])
+
+
 def test_dispatch_falls_back_and_refuses_in_one_line():
     """'auto' takes the lanes only where they hold the runs; 'lanes' elsewhere is an error naming the
     engine; an unknown engine is refused."""
@@ -136,15 +155,16 @@ def _has_avx2() -> bool:
 
 @pytest.mark.skipif(not _has_avx2(), reason="the host CPU has no AVX2: no 256-bit packed doubles to look for")
 def test_packed_loop_vectorises():
-    """The plant derivative across lanes compiles to packed double instructions on 256-bit
-    registers (AVX ymm, 4 lanes per instruction): the property the lane engine exists for.
+    """The plant derivative across lanes compiles to packed double instructions on 256-bit or
+    wider registers (AVX2 ymm, 4 lanes per instruction; zmm, 8 lanes, on a host with AVX-512):
+    the property the lane engine exists for.
     Compiled here without the cache (a function loaded from numba's cache has no assembly to
-    inspect): one stage of lanes.lanes_rk4, the inlined :func:`lanes._lane_derivative`."""
+    inspect): one stage of lanes.lanes_rk4, :func:`lanes._lane_derivative_at` inlined."""
     from numba import njit
 
     @njit(_nrt=False, error_model="numpy")
     def one_stage(ws, nr):
-        lanes._lane_derivative(ws, lanes.OX, lanes.OK1, nr)
+        lanes._lane_derivative_at(ws, lanes.OX, lanes.OK1, nr)
 
     inp = _inputs("hover", "pd", n_runs=1)
     ws = np.zeros(lanes.WS_LANES)
@@ -157,6 +177,6 @@ def test_packed_loop_vectorises():
     dq = ws[lanes.OK1 + S.X_Q * lanes.LANES : lanes.OK1 + (S.X_Q + 4) * lanes.LANES]
     assert np.all(dq == 0.0)
     asm = "".join(one_stage.inspect_asm().values())
-    packed = len(re.findall(r"\bv(?:mul|add|sub|div)pd\s[^\n]*%ymm", asm))
+    packed = len(re.findall(r"\bv(?:mul|add|sub|div)pd\s[^\n]*%[yz]mm", asm))
     scalar = len(re.findall(r"\bv(?:mul|add|sub|div)sd\s", asm))
     assert packed > 300 and packed > scalar, (packed, scalar)

@@ -9,19 +9,23 @@ run's seed.
 Two compiled drivers run the same body: :func:`simulate_batch` spreads the runs over the
 machine's cores with ``prange`` (the local executor); :func:`simulate_batch_serial` runs them one
 after the other without the GIL, for a caller that brings its own threads (a Dask worker), since
-numba's default thread pool must not be entered from several threads at once.
+numba's default thread pool must not be entered from several threads at once. The lane engine
+(sim/lanes.py), where it holds the runs, has one driver over a range of groups, run on a pool of
+Python threads (it releases the GIL) or on the calling thread.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from aeromanip._jit import announce_compile
-from aeromanip._parallel_compile import precompile
+from aeromanip._parallel_compile import available, precompile
 from aeromanip.control.controller import SCOPE_ALL, SCOPE_COMMON
 from aeromanip.control.layout import C_KIND
 from aeromanip.model.layout import P_N_ROT
@@ -214,11 +218,24 @@ def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
     n_groups = n_all // lanes.LANES
     ws = np.zeros((n_groups, lanes.WS_LANES))
     act = np.zeros((n_groups, lanes.LANES), dtype=np.int64)
-    driver = lanes.lanes_batch if parallel else lanes.lanes_batch_serial
-    if announce_compile(driver, seconds=70):  # mostly the lane engine's own group function, in one process
-        precompile(S.CONTROL_PLAN_COMMON)
-    driver(a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
-           a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
+    args = (a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
+            a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
+    # measured on the project's 2-core machine (2026-12-25, a 16-run campaign of four laws in a
+    # fresh cache): 27-46 s with the parts compiled side by side, about 60 s of CPU in one process
+    if announce_compile(lanes.lanes_batch, seconds=40 if available() else 60):
+        precompile(lanes.COMPILE_PLAN)
+    threads = min(numba.get_num_threads(), n_groups) if parallel else 1
+    if threads <= 1:
+        lanes.lanes_batch(*args, 0, n_groups)
+        return metrics[:n_runs], log[:n_runs]
+    # groups handed out in chunks to threads as they come free (runs that stop early make some
+    # chunks short); the driver releases the GIL, and numba's compile lock makes the first call
+    # compile once while the others wait for it
+    size = max(1, n_groups // (8 * threads))
+    bounds = [(g, min(g + size, n_groups)) for g in range(0, n_groups, size)]
+    with ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-lanes") as pool:
+        for done in [pool.submit(lanes.lanes_batch, *args, g0, g1) for g0, g1 in bounds]:
+            done.result()
     return metrics[:n_runs], log[:n_runs]
 
 

@@ -6,8 +6,8 @@ instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
 * the **plant's RK4 step** (Eq. 5-6 of the paper plant, the hot part: 52-57 % of a step) runs
   on a structure-of-arrays state in one flat workspace per group, the lane index innermost
   (entry ``v`` of lane ``l`` at ``v * LANES + l``), every offset a compile-time constant, so the
-  compiler emits packed (ymm) instructions across the lanes. The sines and cosines of the arm's
-  cumulative angles are libm calls: they run in a scalar loop of their own before the packed one;
+  compiler emits packed (ymm, or zmm with AVX-512) instructions across the lanes. The sines and
+  cosines of the arm's cumulative angles are model/trig.py's arithmetic, packed too;
 * the **controllers, events, metrics, log and divergence check** stay per lane and scalar: the
   scalar loop's own code (``loop.tick_control_common``, the common scope's tick that
   ``loop.simulate_paper`` inlines, ``loop.tick_after``, ``loop.finish``), on each run's own rows;
@@ -15,6 +15,12 @@ instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
   its ``n_steps`` is inactive (its controllers, record and checks are skipped, its metrics
   frozen) while the plant still steps all lanes; per-lane choices inside the plant (rotor lag or
   none, the load on the tip link) are selects.
+
+Compiled in parts, for the cold start: one stage's derivative (:func:`_lane_derivative`, called
+four times per step), the controllers' tick and the per-run blocks are compiled side by side by
+:mod:`aeromanip._parallel_compile` (:data:`COMPILE_PLAN`), then the group function around them;
+the driver (:func:`lanes_batch`) is a plain loop over groups that sim/batch.py runs on threads.
+A first batch compiled in 97-110 s with all of it inlined into one function, 35-40 s so.
 
 The arithmetic of :func:`lanes_rk4` is the scalar path's (integrator._rk4_step over
 paper_plant._paper_derivative's planar branch and chain._planar_plant_terms), operation for
@@ -29,9 +35,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, types
 
 from aeromanip._jit import block, kernel, python_of
+from aeromanip._parallel_compile import Job
 from aeromanip.layout import Field, Layout
 from aeromanip.model.chain import (
     C_LOAD_POINT,
@@ -95,11 +102,11 @@ LANE_WORKSPACE = Layout(
     "for all ``LANES`` lanes, entry ``v`` of lane ``l`` at ``v * LANES + l``.",
     [
         Field("x", NX_MAX * LANES, "mixed", "the state (model STATE), room for MAX_ROTORS rotors"),
-        Field("xt", NX_MAX * LANES, "mixed", "the RK4 trial state"),
+        Field("xt", NX_MAX * LANES, "mixed", "the RK4 trial state: the state each stage's derivative is taken at"),
         Field("k1", NX_MAX * LANES, "mixed", "RK4 stage 1: the state derivative"),
         Field("k2", NX_MAX * LANES, "mixed", "RK4 stage 2"),
         Field("k3", NX_MAX * LANES, "mixed", "RK4 stage 3"),
-        Field("k4", NX_MAX * LANES, "mixed", "RK4 stage 4"),
+        Field("k4", NX_MAX * LANES, "mixed", "RK4 stage 4, and where each stage's derivative is written"),
         Field("f_cmd", MAX_ROTORS * LANES, "N", "rotor commands held over the step"),
         Field("tau_j", NJ * LANES, "N m", "joint torque commands held over the step"),
         Field("dist", N_DIST * LANES, "mixed", "disturbance (model DISTURBANCE): force, torque, wind"),
@@ -282,10 +289,26 @@ def _lane_with_load(ws: np.ndarray, k: int, lane: int, o, c: float, s: float, m:
     return m, h, J
 
 
+@block
+def _lane_derivative(ws: np.ndarray, nr: int) -> None:
+    """:func:`_lane_derivative_at` of the trial state ``xt`` into ``k4``: one RK4 stage of every
+    lane.
+
+    Compiled once and called at each of the four stages, with the workspace regions fixed. Inlined
+    at each stage, it made ``lanes_rk4`` four times its size to compile (51 s of a cold compile,
+    numba's front end mostly). Called with each stage's offsets, numba compiled one copy per set of
+    constant offsets; with run-time offsets, the stores could alias the loads, and the lane loop
+    was not packed (the lane engine ran at 0.6x). So the stage's state is copied into ``xt`` and
+    its derivative out of ``k4``. The copies are exact, so the numbers are the same, for about 5 %
+    of the step's time."""
+    _lane_derivative_at(ws, OXT, OK4, nr)
+
+
 @kernel
-def _lane_derivative(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
+def _lane_derivative_at(ws: np.ndarray, xo: int, do: int, nr: int) -> None:
     """paper_plant._paper_derivative (planar branch, 2 joints) for every lane: ``dx`` of the state
-    at ``xo`` into ``do``, with the inputs and parameters of the workspace."""
+    at ``xo`` into ``do``, with the inputs and parameters of the workspace (constant offsets where
+    inlined, so the compiler sees that the stores do not alias the loads and packs the lanes)."""
     _lane_trig(ws, xo)
     _lane_rotors(ws, xo, do, nr)
     for lane in range(LANES):
@@ -453,16 +476,24 @@ def lanes_rk4(ws: np.ndarray, nx: int, nr: int) -> None:
     # the entries hold values no one reads), each lane's dt and dt / 6 repeated per entry: one
     # array, constant offsets and bounds, so the compiler packs it. With a loop over the lanes
     # inside one over the entries, it unrolled the lanes in scalar code.
-    _lane_derivative(ws, OX, OK1, nr)
     for j in range(NX_MAX * LANES):
-        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * ws[OK1 + j]
-    _lane_derivative(ws, OXT, OK2, nr)
+        ws[OXT + j] = ws[OX + j]
+    _lane_derivative(ws, nr)
     for j in range(NX_MAX * LANES):
-        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * ws[OK2 + j]
-    _lane_derivative(ws, OXT, OK3, nr)
+        k = ws[OK4 + j]
+        ws[OK1 + j] = k
+        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * k
+    _lane_derivative(ws, nr)
     for j in range(NX_MAX * LANES):
-        ws[OXT + j] = ws[OX + j] + ws[ODTX + j] * ws[OK3 + j]
-    _lane_derivative(ws, OXT, OK4, nr)
+        k = ws[OK4 + j]
+        ws[OK2 + j] = k
+        ws[OXT + j] = ws[OX + j] + 0.5 * ws[ODTX + j] * k
+    _lane_derivative(ws, nr)
+    for j in range(NX_MAX * LANES):
+        k = ws[OK4 + j]
+        ws[OK3 + j] = k
+        ws[OXT + j] = ws[OX + j] + ws[ODTX + j] * k
+    _lane_derivative(ws, nr)
     for j in range(NX_MAX * LANES):
         ws[OX + j] += ws[OH6X + j] * (ws[OK1 + j] + 2.0 * (ws[OK2 + j] + ws[OK3 + j]) + ws[OK4 + j])
     for lane in range(LANES):
@@ -545,22 +576,28 @@ def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DI
                 active[lane] = 0
 
 
-@njit(parallel=True, cache=True)
-def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS, ACT):
-    """The lane engine over a batch (arrays as batch.simulate_batch takes them, the run count a
-    multiple of ``LANES``; ``WS`` (groups, WS_LANES) and ``ACT`` (groups, LANES) scratch), the
-    groups spread over the cores with ``prange``."""
-    for g in prange(X.shape[0] // LANES):
-        # the prange index is unsigned: as int64, the serial driver's compiled group is reused
-        lanes_group(np.int64(g), X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK,
-                    WS[g], ACT[g])
-
-
-# the same body as lanes_batch on purpose (a function compiled twice with different options
-# would share one numba cache entry)
 @njit(nogil=True, cache=True)
-def lanes_batch_serial(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS, ACT):
-    """:func:`lanes_batch` on the calling thread, without the GIL."""
-    for g in range(X.shape[0] // LANES):
+def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS, ACT,
+                g0, g1):
+    """The lane engine over the groups ``g0 .. g1 - 1`` of a batch (arrays as
+    batch.simulate_batch takes them, the run count a multiple of ``LANES``; ``WS`` (groups,
+    WS_LANES) and ``ACT`` (groups, LANES) scratch), on the calling thread without the GIL:
+    sim/batch.py spreads the groups over threads.
+
+    Not a ``prange`` loop: numba's parallel compile of the loop around the group function cost
+    8-13 s of a cold start of its own, and a separate serial driver would be a second compile
+    of the same loop (the Dask workers')."""
+    for g in range(g0, g1):
         lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, WS[g],
                     ACT[g])
+
+
+_V = types.float64[::1]
+# a cold start's parts compiled side by side (aeromanip._parallel_compile): the controllers' tick
+# and its parts, the plant's stage and the per-run blocks lanes_group calls; then lanes_group
+# itself compiles in the process that asked, loading them from the cache
+COMPILE_PLAN = (
+    *S.CONTROL_PLAN_COMMON,
+    Job("lane_plant", 5.0, ((_lane_derivative, (_V, types.int64)),)),
+    Job("run_blocks", 0.8, ((S.start, (_V,) * 5), (S.tick_after, (types.int64, _V, _V, _V, _V)))),
+)
