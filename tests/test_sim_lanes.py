@@ -114,20 +114,22 @@ def test_lanes_chunking_does_not_matter():
         _same(whole[i : i + 1], single)
 
 
-def test_lanes_threads_do_not_matter(monkeypatch):
-    """The groups spread over threads (sim/batch.py: chunks handed out as threads come free) give
-    the metrics and log of one thread bit for bit: 41 runs in 6 groups, 3 threads, one group per
-    chunk, runs of different lengths so the chunks end at different times."""
+@pytest.mark.parametrize("engine", ["lanes", "scalar"])
+def test_threads_do_not_matter(monkeypatch, engine):
+    """The runs (the lane engine's groups) spread over threads (sim/batch.py ``_on_threads``:
+    chunks handed out as threads come free) give the metrics and log of one thread bit for bit:
+    41 runs (6 groups), 2-3 threads, one or a few items per chunk, runs of different lengths so
+    the chunks end at different times."""
     import numba
 
     inp = _inputs("hover", "backstepping", n_runs=41)
     inp.SV[:, S.SV_N_STEPS] = 100 + (37 * np.arange(41)) % 400
     inp.SV[:, S.SV_LOG_EVERY] = 100
     rows = int(inp.SV[:, S.SV_N_STEPS].max()) // 100 + 1
-    one_thread, log_one = run_inputs(inp, engine="lanes", log_rows=rows, parallel=False)
+    one_thread, log_one = run_inputs(inp, engine=engine, log_rows=rows, parallel=False)
     threads = min(3, numba.config.NUMBA_NUM_THREADS)
     monkeypatch.setattr(numba, "get_num_threads", lambda: threads)
-    several, log_several = run_inputs(inp, engine="lanes", log_rows=rows, parallel=True)
+    several, log_several = run_inputs(inp, engine=engine, log_rows=rows, parallel=True)
     _same(one_thread, several)
     _same(log_one, log_several)
     assert np.all(one_thread[:, S.M_STATUS_STEP] == inp.SV[:, S.SV_N_STEPS])

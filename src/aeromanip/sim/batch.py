@@ -6,12 +6,13 @@ nothing and give the same numbers alone, in a batch or in any chunk: the loop bo
 :func:`aeromanip.sim.loop.simulate`, and the noise comes from counter-based streams keyed by each
 run's seed.
 
-Two compiled drivers run the same body: :func:`simulate_batch` spreads the runs over the
-machine's cores with ``prange`` (the local executor); :func:`simulate_batch_serial` runs them one
-after the other without the GIL, for a caller that brings its own threads (a Dask worker), since
-numba's default thread pool must not be entered from several threads at once. The lane engine
-(sim/lanes.py), where it holds the runs, has one driver over a range of groups, run on a pool of
-Python threads (it releases the GIL) or on the calling thread.
+:func:`run_inputs` runs a batch with a driver of one simulation variant (one plant and one
+controller scope: :func:`batch_driver`) over a range of runs, without the GIL, on a pool of Python
+threads (the local executor) or on the calling thread (a Dask worker, which brings its own
+processes). The lane engine (sim/lanes.py), where it holds the runs, has one such driver over a
+range of its groups. :func:`simulate_batch` (``prange``) and :func:`simulate_batch_serial` run any
+plant and every law, for a caller of its own; numba's default thread pool must not be entered
+from several threads at once.
 """
 
 from __future__ import annotations
@@ -60,86 +61,78 @@ def simulate_batch_serial(
 
 
 # The drivers of loop.py's simulate variants (one plant and one controller scope each, so a batch
-# compiles only what it runs), parallel and serial; written out for the reasons given at loop.py's variants.
-@njit(parallel=True, cache=True)
-def _batch_paper(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in prange(X.shape[0]):
-        S.simulate_paper(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
-                         DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
-
-
-@njit(parallel=True, cache=True)
-def _batch_paper_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in prange(X.shape[0]):
-        S.simulate_paper_ff(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
-                            DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
-
-
-@njit(parallel=True, cache=True)
-def _batch_full(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in prange(X.shape[0]):
-        S.simulate_full(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
-                        DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
-
-
-@njit(parallel=True, cache=True)
-def _batch_full_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in prange(X.shape[0]):
-        S.simulate_full_ff(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
-                           DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
-
-
+# compiles only what it runs), over the runs ``r0 .. r1 - 1`` without the GIL: run_inputs spreads
+# the runs over Python threads (:func:`_on_threads`). Not ``prange`` loops: numba's parallel
+# compile of the loop around the simulation cost 8-13 s of a cold start of its own, and a second,
+# serial driver for the Dask workers would be another compile of the same loop. Written out for
+# the reasons given at loop.py's variants.
 @njit(nogil=True, cache=True)
-def _serial_paper(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in range(X.shape[0]):
+def _batch_paper(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF, r0, r1):
+    for i in range(r0, r1):
         S.simulate_paper(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
                          DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
 
 
 @njit(nogil=True, cache=True)
-def _serial_paper_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in range(X.shape[0]):
+def _batch_paper_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF, r0,
+                    r1):
+    for i in range(r0, r1):
         S.simulate_paper_ff(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
                             DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
 
 
 @njit(nogil=True, cache=True)
-def _serial_full(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in range(X.shape[0]):
+def _batch_full(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF, r0, r1):
+    for i in range(r0, r1):
         S.simulate_full(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
                         DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
 
 
 @njit(nogil=True, cache=True)
-def _serial_full_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF):
-    for i in range(X.shape[0]):
+def _batch_full_ff(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK, KBUF, r0,
+                   r1):
+    for i in range(r0, r1):
         S.simulate_full_ff(X[i], PAR[i], MPAR[i], CPAR[i], CST[i], SV[i], REF_T[i], REF_WP[i], ARM_T[i], ARM_WP[i],
                            DIST[i], LOG[i], METRICS[i], WORK[i], KBUF[i])
 
 
-_DRIVERS = {  # (plant, scope) -> (parallel, serial)
-    (PLANT_PAPER, SCOPE_COMMON): (_batch_paper, _serial_paper),
-    (PLANT_PAPER, SCOPE_ALL): (_batch_paper_ff, _serial_paper_ff),
-    (PLANT_FULL, SCOPE_COMMON): (_batch_full, _serial_full),
-    (PLANT_FULL, SCOPE_ALL): (_batch_full_ff, _serial_full_ff),
+_DRIVERS = {  # (plant, scope) -> driver
+    (PLANT_PAPER, SCOPE_COMMON): _batch_paper,
+    (PLANT_PAPER, SCOPE_ALL): _batch_paper_ff,
+    (PLANT_FULL, SCOPE_COMMON): _batch_full,
+    (PLANT_FULL, SCOPE_ALL): _batch_full_ff,
 }
 
 
 _DRIVER_LOOPS = {  # driver -> the loop variant it runs per run
-    _batch_paper: S.simulate_paper, _serial_paper: S.simulate_paper,
-    _batch_paper_ff: S.simulate_paper_ff, _serial_paper_ff: S.simulate_paper_ff,
-    _batch_full: S.simulate_full, _serial_full: S.simulate_full,
-    _batch_full_ff: S.simulate_full_ff, _serial_full_ff: S.simulate_full_ff,
+    _batch_paper: S.simulate_paper,
+    _batch_paper_ff: S.simulate_paper_ff,
+    _batch_full: S.simulate_full,
+    _batch_full_ff: S.simulate_full_ff,
 }
 
 
-def batch_driver(plant: int, kinds, parallel: bool, *params):
+def batch_driver(plant: int, kinds, *params):
     """The compiled batch driver for plant ``plant``, the controller kinds ``kinds`` of its runs
-    (``CPAR[:, C_KIND]``) and their ``PAR`` and ``MPAR`` (loop.py ``scope_for``):
-    :func:`simulate_batch` (or its serial twin) without the plant, compiling only that plant and
-    the scope the runs need."""
-    par, ser = _DRIVERS[(plant, S.scope_for(kinds, *params, adaptive_apart=False))]
-    return par if parallel else ser
+    (``CPAR[:, C_KIND]``) and their ``PAR`` and ``MPAR`` (loop.py ``scope_for``): a loop over a
+    range of runs, without the plant, compiling only that plant and the scope the runs need."""
+    return _DRIVERS[(plant, S.scope_for(kinds, *params, adaptive_apart=False))]
+
+
+def _on_threads(driver, args: tuple, n: int, parallel: bool) -> None:
+    """``driver(*args, i0, i1)`` over ``0 .. n - 1`` (runs, or the lane engine's groups): on the
+    calling thread, or with ``parallel`` on ``numba.get_num_threads()`` Python threads (the
+    drivers release the GIL), in chunks handed out as threads come free (runs that stop early
+    make some chunks short). numba's compile lock makes a first call compile once while the
+    others wait for it. Each item's rows are its own, so the numbers do not depend on the split."""
+    threads = min(numba.get_num_threads(), n) if parallel else 1
+    if threads <= 1:
+        driver(*args, 0, n)
+        return
+    size = max(1, n // (8 * threads))
+    with ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-batch") as pool:
+        for done in [pool.submit(driver, *args, i, min(i + size, n)) for i in range(0, n, size)]:
+            done.result()
 
 
 @dataclass
@@ -224,18 +217,7 @@ def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
     # fresh cache): 27-46 s with the parts compiled side by side, about 60 s of CPU in one process
     if announce_compile(lanes.lanes_batch, seconds=40 if available() else 60):
         precompile(lanes.COMPILE_PLAN)
-    threads = min(numba.get_num_threads(), n_groups) if parallel else 1
-    if threads <= 1:
-        lanes.lanes_batch(*args, 0, n_groups)
-        return metrics[:n_runs], log[:n_runs]
-    # groups handed out in chunks to threads as they come free (runs that stop early make some
-    # chunks short); the driver releases the GIL, and numba's compile lock makes the first call
-    # compile once while the others wait for it
-    size = max(1, n_groups // (8 * threads))
-    bounds = [(g, min(g + size, n_groups)) for g in range(0, n_groups, size)]
-    with ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-lanes") as pool:
-        for done in [pool.submit(lanes.lanes_batch, *args, g0, g1) for g0, g1 in bounds]:
-            done.result()
+    _on_threads(lanes.lanes_batch, args, n_groups, parallel)
     return metrics[:n_runs], log[:n_runs]
 
 
@@ -255,15 +237,13 @@ def run_inputs(inputs: BatchInputs, plant: str = "paper", log_rows: int = 0, par
     work = np.zeros((n_runs, S.work_size(n, nx)))
     kb = make_rk4_buffer(nx)
     kbuf = np.zeros((n_runs,) + kb.shape)
-    driver = batch_driver(PLANTS[plant], inputs.CPAR[:, C_KIND], parallel, inputs.PAR, inputs.MPAR)
+    driver = batch_driver(PLANTS[plant], inputs.CPAR[:, C_KIND], inputs.PAR, inputs.MPAR)
     plan = S.compile_plan(_DRIVER_LOOPS[driver])
     if announce_compile(driver, parallel=bool(plan)):
         precompile(plan)  # the loop's parts on every core first
-    driver(
-        inputs.X.copy(), inputs.PAR.copy(), inputs.MPAR.copy(), inputs.CPAR, inputs.CST.copy(),
-        inputs.SV, inputs.REF_T, inputs.REF_WP, inputs.ARM_T, inputs.ARM_WP, inputs.DIST.copy(), log, metrics, work,
-        kbuf,
-    )
+    args = (inputs.X.copy(), inputs.PAR.copy(), inputs.MPAR.copy(), inputs.CPAR, inputs.CST.copy(), inputs.SV,
+            inputs.REF_T, inputs.REF_WP, inputs.ARM_T, inputs.ARM_WP, inputs.DIST.copy(), log, metrics, work, kbuf)
+    _on_threads(driver, args, n_runs, parallel)
     return metrics, log
 
 
