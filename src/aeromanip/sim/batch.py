@@ -130,9 +130,13 @@ def _on_threads(driver, args: tuple, n: int, parallel: bool) -> None:
         driver(*args, 0, n)
         return
     size = max(1, n // (8 * threads))
-    with ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-batch") as pool:
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-batch")
+    try:
         for done in [pool.submit(driver, *args, i, min(i + size, n)) for i in range(0, n, size)]:
             done.result()
+    finally:
+        # on Ctrl-C (or any error) the chunks not started are dropped: only the running ones finish
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass
