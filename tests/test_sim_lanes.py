@@ -161,22 +161,23 @@ def test_packed_loop_vectorises():
     wider registers (AVX2 ymm, 4 lanes per instruction; zmm, 8 lanes, on a host with AVX-512):
     the property the lane engine exists for.
     Compiled here without the cache (a function loaded from numba's cache has no assembly to
-    inspect): one stage of lanes.lanes_rk4, :func:`lanes._lane_derivative_at` inlined."""
+    inspect), from the same source as the engine's: :func:`lanes._lane_derivative`, one stage of
+    lanes.lanes_rk4 (the trial state ``xt`` into ``k4``)."""
     from numba import njit
 
-    @njit(_nrt=False, error_model="numpy")
-    def one_stage(ws, nr):
-        lanes._lane_derivative_at(ws, lanes.OX, lanes.OK1, nr)
+    one_stage = njit(_nrt=False, error_model="numpy")(lanes._lane_derivative.py_func)
 
     inp = _inputs("hover", "pd", n_runs=1)
     ws = np.zeros(lanes.WS_LANES)
     for lane in range(lanes.LANES):
         ws[lanes.OP + lane : lanes.OP + lanes.N_PAR * lanes.LANES : lanes.LANES] = inp.PAR[0]
-        ws[lanes.OX + lane : lanes.OX + inp.X.shape[1] * lanes.LANES : lanes.LANES] = inp.X[0]
+        ws[lanes.OXT + lane : lanes.OXT + inp.X.shape[1] * lanes.LANES : lanes.LANES] = inp.X[0]
+    ws[lanes.OK4 : lanes.OK4 + lanes.NX_MAX * lanes.LANES] = np.nan  # every entry must be written
     nr = int(inp.PAR[0, lanes.P_N_ROT])
     one_stage(ws, nr)
+    assert np.all(np.isfinite(ws[lanes.OK4 : lanes.OK4 + lanes.NX_MAX * lanes.LANES]))
     # the hover's initial state is an equilibrium of the paper plant: q_dot = 0, every lane alike
-    dq = ws[lanes.OK1 + S.X_Q * lanes.LANES : lanes.OK1 + (S.X_Q + 4) * lanes.LANES]
+    dq = ws[lanes.OK4 + S.X_Q * lanes.LANES : lanes.OK4 + (S.X_Q + 4) * lanes.LANES]
     assert np.all(dq == 0.0)
     asm = "".join(one_stage.inspect_asm().values())
     packed = len(re.findall(r"\bv(?:mul|add|sub|div)pd\s[^\n]*%[yz]mm", asm))

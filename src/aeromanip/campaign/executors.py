@@ -32,8 +32,8 @@ def check_scheduler(scheduler: str | None) -> None:
 
 def run_local(campaign: Campaign, chunks: list[Chunk], on_done: Callable[[ChunkResult], None],
               threads: int | None = None, on_start: Callable[[], None] = lambda: None) -> None:
-    """Run ``chunks`` one after the other, each as one ``prange`` batch on ``threads`` threads
-    (default: numba's, i.e. all cores)."""
+    """Run ``chunks`` one after the other, each as one compiled batch on ``threads`` threads
+    (default: numba's, i.e. all cores; sim/batch.py spreads its runs over them)."""
     if threads is not None:
         import numba
 

@@ -18,7 +18,7 @@ from several threads at once.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numba
@@ -132,7 +132,8 @@ def _on_threads(driver, args: tuple, n: int, parallel: bool) -> None:
     size = max(1, n // (8 * threads))
     pool = ThreadPoolExecutor(threads, thread_name_prefix="aeromanip-batch")
     try:
-        for done in [pool.submit(driver, *args, i, min(i + size, n)) for i in range(0, n, size)]:
+        # in the order they end: the first error stops the handing out at once
+        for done in as_completed([pool.submit(driver, *args, i, min(i + size, n)) for i in range(0, n, size)]):
             done.result()
     finally:
         # on Ctrl-C (or any error) the chunks not started are dropped: only the running ones finish

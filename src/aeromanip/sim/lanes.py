@@ -161,7 +161,8 @@ def supports(plant: int, scope: int, par: np.ndarray) -> bool:
 @kernel
 def _lane_trig(ws: np.ndarray, xo: int) -> None:
     """cos, sin of the cumulative joint angles ``phi_k = sum_{j<=k} sign_j theta_j`` of the state at
-    ``xo`` (chain._planar_link's, in its order): libm calls, kept out of the packed loop."""
+    ``xo`` (chain._planar_link's, in its order): model/trig.py's arithmetic, packed across the
+    lanes."""
     for k in range(NJ):
         for lane in range(LANES):
             phi = 0.0
