@@ -119,6 +119,24 @@ def test_independent_jobs_are_all_waited_for(tmp_path, monkeypatch) -> None:
     assert _jit.is_compiled_or_cached(mod.leaf) and _jit.is_compiled_or_cached(mod.caller)
 
 
+def test_idle_helpers_exit_by_themselves(tmp_path, monkeypatch) -> None:
+    """At the end every helper is idle: closing its input ends it with status 0 (it leaves at
+    once, skipping the interpreter's clean-up), not killed for taking too long."""
+    monkeypatch.setenv("AEROMANIP_COMPILE_JOBS", "2")
+    mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_exit")
+    helpers = []
+    start = P._Helper.__init__
+
+    def keep(self) -> None:
+        start(self)
+        helpers.append(self)
+
+    monkeypatch.setattr(P._Helper, "__init__", keep)
+    assert P.precompile(_plan(mod)) == 2
+    assert len(helpers) == 2
+    assert [h.proc.returncode for h in helpers] == [0, 0]
+
+
 def test_edited_sources_start_no_helper(tmp_path, monkeypatch, caplog) -> None:
     """Sources that changed after this process imported them: a helper would compile the files on
     disk, not the code this process runs, into a folder keyed by the old sources."""

@@ -262,6 +262,7 @@ def precompile(plan: Plan) -> int:
     helpers: list[_Helper] = []
     started: list[_Helper] = []  # every helper, for the clean-up (a dead one leaves helpers)
     compiled = 0
+    warmed = False
     timeout_s = max(_TIMEOUT_MIN_S, _TIMEOUT_FACTOR * sum(j.weight for j in plan))
     t0 = time.perf_counter()
     sel = selectors.DefaultSelector()
@@ -290,6 +291,9 @@ def precompile(plan: Plan) -> int:
             busy = [h for h in helpers if h.job is not None]
             if not busy:
                 break  # nothing ready and nothing running: a job waits for one outside the plan
+            if not todo and not warmed:
+                warmed = True
+                _warm_numba()
             timeout = timeout_s - (time.perf_counter() - t0)
             if timeout <= 0:
                 log.debug("parallel compile: stopped after %.0f s", timeout_s)
@@ -311,6 +315,17 @@ def precompile(plan: Plan) -> int:
         sel.close()
         for h in started:
             h.stop()
+
+
+def _warm_numba() -> None:
+    """numba's one-time set-up of its typing and target contexts (its registries of numpy and
+    math implementations: about 0.4 s), which the first compile or cache load in a process does.
+    Done while the last jobs compile (every job handed out: a core is free), it is off the path
+    of the load of the compiled loop that follows."""
+    from numba.core.registry import cpu_target
+
+    cpu_target.typing_context.refresh()
+    cpu_target.target_context.refresh()
 
 
 def _read(stream) -> bytes | None:
@@ -354,6 +369,9 @@ def _worker() -> int:
         else:
             stdout.write(f"ok {name}\n".encode())
         stdout.flush()
-    return 0
+    # the answers are flushed and every compile's cache files are closed: skip the interpreter's
+    # clean-up of numba's and LLVM's objects, which took 0.6-0.7 s per helper that the process
+    # that asked waited for (it stops its helpers one by one before it goes on)
+    os._exit(0)
 
 

@@ -600,5 +600,5 @@ _V = types.float64[::1]
 COMPILE_PLAN = (
     *S.CONTROL_PLAN_COMMON,
     Job("lane_plant", 5.0, ((_lane_derivative, (_V, types.int64)),)),
-    Job("run_blocks", 0.8, ((S.start, (_V,) * 5), (S.tick_after, (types.int64, _V, _V, _V, _V)))),
+    S.RUN_BLOCKS,
 )

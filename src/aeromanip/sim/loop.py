@@ -968,14 +968,20 @@ def _control_jobs(arm: Job) -> tuple[Job, ...]:
     )
 
 
+# the per-run blocks every loop calls (compiled beside the parts rather than inside the loop's
+# job, which is the cold start's serial tail: one core waits while it compiles)
+RUN_BLOCKS = Job("run_blocks", 0.8, ((start, (_V,) * 5), (tick_after, (_I, _V, _V, _V, _V))))
+
+
 def _loop_jobs(loop, plant_step, arm: Job) -> tuple[Job, ...]:
-    """A ``simulate_*`` variant's jobs: its controllers' parts (:func:`_control_jobs`) and its
-    plant's RK4 step, then the loop itself once they are cached (the tick inlined into it, and
-    the small blocks it compiles on the way)."""
+    """A ``simulate_*`` variant's jobs: its controllers' parts (:func:`_control_jobs`), its
+    plant's RK4 step and the per-run blocks, then the loop itself once they are cached (the tick
+    inlined into it)."""
     return (
         *_control_jobs(arm),
         Job("plant", 7.1, ((plant_step, (_V, _V, _V, _V, _V, _F, _M)),)),
-        Job("loop", 6.1, ((loop, (*_LOOP_ARGS, _M)),), after=(*_CONTROL_PARTS, "plant")),
+        RUN_BLOCKS,
+        Job("loop", 5.3, ((loop, (*_LOOP_ARGS, _M)),), after=(*_CONTROL_PARTS, "plant", "run_blocks")),
     )
 
 
