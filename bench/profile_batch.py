@@ -22,7 +22,9 @@ Needs Linux, ``perf`` and ``nm`` (binutils).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -82,10 +84,12 @@ def _compiled_symbols(library) -> list[tuple[int, int, str]]:
     return out
 
 
-def _write_perf_map(kept: list) -> int:
-    """/tmp/perf-PID.map from the kept libraries; returns the number of symbols. A compiled
-    library's functions get the size up to the next symbol (its module gives no sizes)."""
+def _write_perf_map(kept: list) -> tuple[int, int]:
+    """/tmp/perf-PID.map from the kept libraries; returns the number of symbols mapped and of
+    libraries left out. A compiled library's functions get the size up to the next symbol (its
+    module gives no sizes)."""
     rows = set()
+    unmapped = 0
     with tempfile.TemporaryDirectory() as tmp:
         for k, (library, obj) in enumerate(kept):
             if obj is None:
@@ -101,9 +105,15 @@ def _write_perf_map(kept: list) -> int:
             for off, _, name in syms:  # the library's own function: its address is the engine's
                 short = demangle(name)
                 if short.rsplit(".", 1)[-1] == library.name and not short.startswith(("cpython.", "cfunc.")):
-                    base = library.get_pointer_to_function(name) - off
+                    ptr = library.get_pointer_to_function(name)
+                    if ptr:
+                        base = ptr - off
                     break
-            if base:
+            # numba's object code holds its functions in one section (.ltext today), so one base
+            # places them all; a library whose entry point is not found is left out and counted
+            if base is None:
+                unmapped += 1
+            else:
                 rows.update((base + off, size, name) for off, size, name in syms)
     ordered = sorted(rows)
     with open(f"/tmp/perf-{os.getpid()}.map", "w") as f:
@@ -112,7 +122,7 @@ def _write_perf_map(kept: list) -> int:
                 size = min(ordered[i + 1][0] - addr if i + 1 < len(ordered) else 1 << 16, 1 << 20)
             if size > 0:
                 f.write(f"{addr:x} {size:x} {demangle(name)}\n")
-    return len(ordered)
+    return len(ordered), unmapped
 
 
 def _child(args) -> None:
@@ -131,11 +141,11 @@ def _child(args) -> None:
     run_inputs(inp, engine=args.engine)
     wall = time.perf_counter() - t
     steps = args.runs * int(inp.SV[0, SV_N_STEPS])
-    n = _write_perf_map(kept)
-    print(f"batch {wall:.2f} s, {steps} env-steps, {wall / steps * 1e9:.0f} ns per env-step; {n} symbols mapped",
-          file=sys.stderr)
+    n, unmapped = _write_perf_map(kept)
+    print(f"batch {wall:.2f} s, {steps} env-steps, {wall / steps * 1e9:.0f} ns per env-step; {n} symbols mapped"
+          + (f", {unmapped} libraries left out" if unmapped else ""), file=sys.stderr)
     with open(os.environ[_CHILD], "w") as f:
-        f.write(f"{wall} {steps}\n")
+        f.write(f"{wall} {steps} {os.getpid()}\n")
 
 
 def main() -> None:
@@ -159,19 +169,26 @@ def main() -> None:
                sys.executable, os.path.abspath(__file__), "--engine", args.engine, "--runs", str(args.runs),
                "--seconds", str(args.seconds)]
         print(f"load average before: {os.getloadavg()[0]:.2f}")
-        subprocess.run(cmd, env=env, check=True)
+        rc = subprocess.run(cmd, env=env).returncode
         print(f"load average after: {os.getloadavg()[0]:.2f}")
-        wall, steps = (float(v) for v in open(timing).read().split())
+        if rc != 0 or not os.path.exists(timing):
+            raise SystemExit(f"profile_batch: the profiled batch failed (perf record exit status {rc}; perf may "
+                             "be refused by /proc/sys/kernel/perf_event_paranoid)")
+        wall, steps, pid = (float(v) for v in open(timing).read().split())
         report = subprocess.run(["perf", "report", "-i", data, "--stdio", "--no-children", "--sort", "dso,sym"],
-                                capture_output=True, text=True, check=True).stdout
+                                capture_output=True, text=True)
+        with contextlib.suppress(OSError):
+            os.remove(f"/tmp/perf-{int(pid)}.map")
+        if report.returncode != 0:
+            raise SystemExit(f"profile_batch: perf report failed: {report.stderr.strip()[:300]}")
     rows = []
-    for line in report.splitlines():
+    for line in report.stdout.splitlines():
         parts = line.split()
         if not parts or not parts[0].endswith("%") or "[.]" not in parts:
             continue
         dso = " ".join(parts[1 : parts.index("[.]")])
         name = " ".join(parts[parts.index("[.]") + 1 :])
-        if dso.startswith("[JIT]") or "libm" in dso:
+        if dso.startswith("[JIT]") or re.fullmatch(r"perf-\d+\.map", dso) or "libm" in dso:  # older perf: the map
             rows.append((float(parts[0][:-1]), name))
     total = sum(p for p, _ in rows)
     if total == 0:

@@ -119,11 +119,17 @@ def test_independent_jobs_are_all_waited_for(tmp_path, monkeypatch) -> None:
     assert _jit.is_compiled_or_cached(mod.leaf) and _jit.is_compiled_or_cached(mod.caller)
 
 
-def test_idle_helpers_exit_by_themselves(tmp_path, monkeypatch) -> None:
-    """At the end every helper is idle: closing its input ends it with status 0 (it leaves at
-    once, skipping the interpreter's clean-up), not killed for taking too long."""
+def test_idle_helpers_exit_at_once_when_their_input_closes(tmp_path, monkeypatch) -> None:
+    """At the end every helper is idle: closing its input ends it with status 0, by itself (not
+    killed), and without the interpreter's clean-up (an atexit handler in the helper never runs),
+    which took 0.6-0.7 s per helper that the process that asked waited for."""
     monkeypatch.setenv("AEROMANIP_COMPILE_JOBS", "2")
     mod = _tiny_module(tmp_path, monkeypatch, "tiny_pc_exit")
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    mark = f"open(os.path.join({str(marks)!r}, str(os.getpid())), 'w').close()"
+    at_exit = f"import atexit, os; atexit.register(lambda: {mark}); "
+    monkeypatch.setattr(P, "_HELPER_MAIN", at_exit + P._HELPER_MAIN)
     helpers = []
     start = P._Helper.__init__
 
@@ -135,6 +141,7 @@ def test_idle_helpers_exit_by_themselves(tmp_path, monkeypatch) -> None:
     assert P.precompile(_plan(mod)) == 2
     assert len(helpers) == 2
     assert [h.proc.returncode for h in helpers] == [0, 0]
+    assert list(marks.iterdir()) == []
 
 
 def test_edited_sources_start_no_helper(tmp_path, monkeypatch, caplog) -> None:

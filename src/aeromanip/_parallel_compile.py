@@ -30,9 +30,12 @@ nothing but the time: what it did not compile is compiled by the process that as
 calls the function. A helper compiles only for the same sources as the process that asked (the
 hash of the package's files that keys the cache, aeromanip._jit) and only into the folders its
 dispatchers cache in; otherwise it declines the job. Measured (``bench/bench_coldstart.py
---jobs 2 --jobs 1``, 2-core machine): a cold ``run grab`` takes 20.1 s of wall time and 31.8 s
-of CPU with two helpers, 31.7 s and 31.9 s in one process: the helpers' own start (Python,
-numba) is within the noise of the CPU time.
+--jobs 2 --jobs 1``, 2-core machine, 2026-12-22): a cold ``run grab`` took 20.1 s of wall time
+and 31.8 s of CPU with two helpers, 31.7 s and 31.9 s in one process: the helpers' own start
+(Python, numba) is within the noise of the CPU time. A helper leaves with ``os._exit`` when its
+input closes (the interpreter's clean-up took 0.6-0.7 s per helper, waited for in turn), and
+numba's own set-up in this process overlaps the last job (:func:`_warm_numba`): 22.5 -> 20.0 s
+median on 2026-12-25's host (README, Performance).
 
 numba writes a function's cache index without a lock (read, add the entry, write back). Two
 helpers compiling the same callee with the same signature write the same entry, which is safe;
@@ -321,11 +324,16 @@ def _warm_numba() -> None:
     """numba's one-time set-up of its typing and target contexts (its registries of numpy and
     math implementations: about 0.4 s), which the first compile or cache load in a process does.
     Done while the last jobs compile (every job handed out: a core is free), it is off the path
-    of the load of the compiled loop that follows."""
-    from numba.core.registry import cpu_target
+    of the load of the compiled loop that follows. Under numba's compiler lock, as numba's own
+    calls (another thread of this process may be compiling); a failure only costs the time."""
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+        from numba.core.registry import cpu_target
 
-    cpu_target.typing_context.refresh()
-    cpu_target.target_context.refresh()
+        with global_compiler_lock:
+            cpu_target.target_context.refresh()  # refreshes the typing context too
+    except Exception as e:  # an optimisation only: precompile never raises for it
+        log.debug("parallel compile: numba's set-up ahead of the load failed (%s)", e)
 
 
 def _read(stream) -> bytes | None:
