@@ -90,11 +90,18 @@ def test_lanes_mixed_lengths_events_and_divergence_with_log():
     from aeromanip.model.layout import P_T_ROT
 
     inp.PAR[6, P_T_ROT] = 0.0  # no rotor lag in this lane: the thrust state is the saturated command
+    # the measurement, drawn for the whole group: a lane without noise measures its state, one
+    # without attitude noise keeps its attitude, one with only encoder noise adds 0 elsewhere
+    inp.SV[7, S.SV_NOISE : S.SV_NOISE + 6] = 0.0
+    inp.SV[8, S.SV_NOISE + S.SN_ATTITUDE] = 0.0
+    inp.SV[10, S.SV_NOISE : S.SV_NOISE + 6] = 0.0
+    inp.SV[10, S.SV_NOISE + S.SN_ENCODER] = 1e-3
     rows = n // 50 + 1
     scalar, log_s = run_inputs(inp, log_rows=rows, engine="scalar")
     lane, log_l = run_inputs(inp, log_rows=rows, engine="lanes")
     _same(scalar, lane)
     _same(log_s, log_l)
+    assert np.isfinite(log_s[:, :, 1:]).any()  # the rows were written
     st = scalar[:, S.M_STATUS]
     assert st[2] == S.STATUS_TILT and st[5] == S.STATUS_NONFINITE
     assert scalar[5, S.M_STATUS_STEP] == 1

@@ -215,7 +215,7 @@ def _run_lanes(inputs: BatchInputs, log_rows: int, parallel: bool):
     work = np.zeros((n_all, S.work_size(n, nx)))
     n_groups = n_all // lanes.LANES
     ws = np.zeros((n_groups, lanes.WS_LANES))
-    act = np.zeros((n_groups, lanes.LANES), dtype=np.int64)
+    act = np.zeros((n_groups, lanes.ACT_WIDTH), dtype=np.int64)
     args = (a["X"], a["PAR"], a["MPAR"], a["CPAR"], a["CST"], a["SV"], a["REF_T"], a["REF_WP"], a["ARM_T"],
             a["ARM_WP"], a["DIST"], log, metrics, work, ws, act)
     # measured on the project's 2-core machine (2026-12-25, a 16-run campaign of four laws in a

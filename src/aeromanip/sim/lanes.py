@@ -8,24 +8,30 @@ instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
   (entry ``v`` of lane ``l`` at ``v * LANES + l``), every offset a compile-time constant, so the
   compiler emits packed (ymm, or zmm with AVX-512) instructions across the lanes. The sines and
   cosines of the arm's cumulative angles are model/trig.py's arithmetic, packed too;
-* the **controllers, events, metrics, log and divergence check** stay per lane and scalar: the
-  scalar loop's own code (``loop.tick_control_common``, the common scope's tick that
-  ``loop.simulate_paper`` inlines, ``loop.tick_after``, ``loop.finish``), on each run's own rows;
+* the **checks made every step** are packed too, on the workspace's state: the end effector's
+  distance to the object, the largest actual thrust, the tilt, the position error, the gusts'
+  decay and a pre-test for the divergence check (:func:`_lane_observe`, :func:`_lane_after`); and
+  so is the **sensor model** at the controllers' steps (:func:`_lane_measure`);
+* the **controllers and the rare events** stay per lane and scalar: the scalar loop's own code
+  (``loop.tick_controllers_common`` on the packed measurement, the grasp, the release, the log
+  row, the exact divergence check ``loop.check_state``) on each run's own rows, brought up to date
+  from the workspace where they read the state;
 * lanes stay in step by masks, not branches: a lane whose run diverged, was refused or has run
   its ``n_steps`` is inactive (its controllers, record and checks are skipped, its metrics
   frozen) while the plant still steps all lanes; per-lane choices inside the plant (rotor lag or
   none, the load on the tip link) are selects.
 
 Compiled in parts, for the cold start: one stage's derivative (:func:`_lane_derivative`, called
-four times per step), the controllers' tick and the per-run blocks are compiled side by side by
+four times per step), the controllers and the per-run blocks are compiled side by side by
 :mod:`aeromanip._parallel_compile` (:data:`COMPILE_PLAN`), then the group function around them;
 the driver (:func:`lanes_batch`) is a plain loop over groups that sim/batch.py runs on threads.
 A first batch compiled in 97-110 s with all of it inlined into one function, 35-40 s so.
 
 The arithmetic of :func:`lanes_rk4` is the scalar path's (integrator._rk4_step over
 paper_plant._paper_derivative's planar branch and chain._planar_plant_terms), operation for
-operation, with no FMA contraction and no fast-math, so a run gives the same numbers bit for
-bit as in the scalar engine (tests/test_sim_lanes.py). It holds the paper plant with a 2-joint arm
+operation, and so is that of the packed checks and measurement (loop.tick_events,
+tick_record, tick_after, measure), with no FMA contraction and no fast-math, so a run gives the
+same numbers bit for bit as in the scalar engine (tests/test_sim_lanes.py). It holds the paper plant with a 2-joint arm
 planar about ``e_x`` in the common controller scope (:func:`supports`); other runs take the
 scalar engine.
 """
@@ -39,12 +45,14 @@ from numba import njit, types
 
 from aeromanip._jit import block, kernel, python_of
 from aeromanip._parallel_compile import Job
+from aeromanip.control.layout import R_POSITION
 from aeromanip.layout import Field, Layout
 from aeromanip.model.chain import (
     C_LOAD_POINT,
     C_N,
     C_PIVOT,
     C_TIP,
+    C_TIP_OFFSET,
     CHAIN_HEAD,
     CHAIN_SIZE,
     CHAIN_STRIDE,
@@ -85,8 +93,9 @@ from aeromanip.model.layout import (
 )
 from aeromanip.model.linalg import add, cross, dot, mat_add, matvec, point_inertia, scale, solve2, solve3
 from aeromanip.model.trig import REDUCTION_LIMIT, sincos_poly
-from aeromanip.quat import quat_derivative, rotmat
+from aeromanip.quat import quat_derivative, quat_mul, quat_normalized, rotate, rotmat, tilt_angle
 from aeromanip.sim import loop as S
+from aeromanip.sim.rng import uniform
 
 LANES = 8  # runs per group: two 4-wide ymm vectors per operation on AVX2 (more independent work per cycle)
 NJ = 2  # joints of the arm the lane plant holds (the paper's)
@@ -117,6 +126,32 @@ LANE_WORKSPACE = Layout(
         Field("trig", 2 * NJ * LANES, "1", "cos, sin of each cumulative joint angle of the stage"),
         Field("wrench", 6 * LANES, "mixed", "the rotors' body wrench of the stage: F (N), tau (N m)"),
         Field("par", N_PAR * LANES, "mixed", "the plant's parameter vector (model PARAMS)"),
+        # the per-step checks on the true state, packed (loop.tick_events, tick_record, tick_after)
+        Field("object", 3 * LANES, "m", "the object's position (settings object)"),
+        Field("object_on", LANES, "1", "1 where the run has an object to grasp"),
+        Field("pos_mode", LANES, "1", "1 where the run is in position mode (its position error is booked)"),
+        Field("ref", 3 * LANES, "m", "the position reference the position loop last evaluated"),
+        Field("wind", 3 * LANES, "m/s", "the mean wind (settings wind)"),
+        Field("gust_a", LANES, "1", "the gusts' decay per step (settings gust_a)"),
+        Field("cos_tilt_check", LANES, "1", "cos(tilt limit) + 1e-9: below it the exact tilt test runs"),
+        Field("box", LANES, "m", "the position box (settings box)"),
+        Field("ee_dist", LANES, "m", "the end effector's distance to the object at this step"),
+        Field("c_tilt", LANES, "1", "cos(tilt) of the state at this step"),
+        Field("check", LANES, "1", "nonzero where the exact divergence check must run after this step"),
+        # the metrics booked every step, held here and written to the run's row when it ends
+        Field("min_ee_dist", LANES, "m", "metrics min_ee_dist"),
+        Field("max_thrust_act", LANES, "N", "metrics max_thrust_act"),
+        Field("min_cos_tilt", LANES, "1", "the smallest cos(tilt) so far (work min_cos_tilt)"),
+        Field("sum_sq_pos_err", LANES, "m^2", "metrics sum_sq_pos_err"),
+        Field("n_pos_err", LANES, "1", "metrics n_pos_err"),
+        Field("max_pos_err", LANES, "m", "metrics max_pos_err"),
+        # the sensor model, packed (loop.measure)
+        Field("seed", LANES, "1", "the run's seed (settings seed)"),
+        Field("noise_sd", 6 * LANES, "mixed", "the sensor noise's deviations (settings noise): position, "
+              "velocity, attitude, gyro, encoder, encoder rate"),
+        Field("noise_on", LANES, "1", "1 where any of them is nonzero (else the measurement is the state)"),
+        Field("noise", 16 * LANES, "1", "the first eight Box-Muller pairs of the step (loop.measure's n0 .. n15)"),
+        Field("y", NX_MAX * LANES, "mixed", "the measurement: the state plus noise"),
     ],
 )
 OX = LANE_WORKSPACE.offset("x")
@@ -135,7 +170,34 @@ OPHI = LANE_WORKSPACE.offset("phi")
 OTRIG = LANE_WORKSPACE.offset("trig")
 OWR = LANE_WORKSPACE.offset("wrench")
 OP = LANE_WORKSPACE.offset("par")
+OOBJ = LANE_WORKSPACE.offset("object")
+OOBJ_ON = LANE_WORKSPACE.offset("object_on")
+OPOS_MODE = LANE_WORKSPACE.offset("pos_mode")
+OREF = LANE_WORKSPACE.offset("ref")
+OWIND = LANE_WORKSPACE.offset("wind")
+OGUST_A = LANE_WORKSPACE.offset("gust_a")
+OCOS_CHECK = LANE_WORKSPACE.offset("cos_tilt_check")
+OBOX = LANE_WORKSPACE.offset("box")
+OEE_DIST = LANE_WORKSPACE.offset("ee_dist")
+OC_TILT = LANE_WORKSPACE.offset("c_tilt")
+OCHECK = LANE_WORKSPACE.offset("check")
+OMIN_EE = LANE_WORKSPACE.offset("min_ee_dist")
+OMAX_THR = LANE_WORKSPACE.offset("max_thrust_act")
+OMIN_COS = LANE_WORKSPACE.offset("min_cos_tilt")
+OSSE = LANE_WORKSPACE.offset("sum_sq_pos_err")
+ONPE = LANE_WORKSPACE.offset("n_pos_err")
+OMPE = LANE_WORKSPACE.offset("max_pos_err")
+OSEED = LANE_WORKSPACE.offset("seed")
+ONSD = LANE_WORKSPACE.offset("noise_sd")
+ONOISE_ON = LANE_WORKSPACE.offset("noise_on")
+ONOISE = LANE_WORKSPACE.offset("noise")
+OY = LANE_WORKSPACE.offset("y")
 WS_LANES = LANE_WORKSPACE.size()
+# a group's integer scratch: each lane's mask (1 while its run goes on), then its position loop's
+# and its attitude loop's periods in steps (loop.control_divisors)
+A_N_POS = LANES
+A_N_ATT = 2 * LANES
+ACT_WIDTH = 3 * LANES
 
 _PC = OP + P_CHAIN * LANES  # the packed chain within the parameters
 
@@ -515,66 +577,357 @@ def lanes_rk4(ws: np.ndarray, nx: int, nr: int) -> None:
 
 
 @block
+def _lane_observe(ws: np.ndarray, nr: int) -> None:
+    """The checks on the true state at ``OX`` before the controllers, packed: loop.tick_events'
+    end-effector distance to the object (``ee_dist``) and its smallest so far, tick_record's largest
+    actual thrust, and cos(tilt) (``c_tilt``).
+
+    The end effector is loop.end_effector_world's: chain.chain_planar_tip's operations, in its
+    order, on :func:`_lane_trig`'s sines and cosines (sincos_inline's numbers), for a tip on link
+    0 or 1 (the lanes hold two joints) chosen per lane, rotated by the attitude."""
+    _lane_trig(ws, OX)
+    for lane in range(LANES):
+        b0 = _PC + CHAIN_HEAD * LANES + lane
+        b1 = b0 + CHAIN_STRIDE * LANES
+        c = 1.0
+        s = 0.0
+        x0 = ws[b0 + CJ_XYZ * LANES]
+        x1 = ws[b0 + (CJ_XYZ + 1) * LANES]
+        x2 = ws[b0 + (CJ_XYZ + 2) * LANES]
+        o0 = ws[_PC + C_PIVOT * LANES + lane] + x0
+        o1 = ws[_PC + (C_PIVOT + 1) * LANES + lane] + c * x1 - s * x2
+        o2 = ws[_PC + (C_PIVOT + 2) * LANES + lane] + s * x1 + c * x2
+        c0 = ws[OTRIG + lane]
+        s0 = ws[OTRIG + LANES + lane]
+        c1 = ws[OTRIG + 2 * LANES + lane]
+        s1 = ws[OTRIG + 3 * LANES + lane]
+        y0 = ws[b1 + CJ_XYZ * LANES]
+        y1 = ws[b1 + (CJ_XYZ + 1) * LANES]
+        y2 = ws[b1 + (CJ_XYZ + 2) * LANES]
+        p0 = o0 + y0
+        p1 = o1 + c0 * y1 - s0 * y2
+        p2 = o2 + s0 * y1 + c0 * y2
+        t0 = ws[_PC + C_TIP_OFFSET * LANES + lane]
+        t1 = ws[_PC + (C_TIP_OFFSET + 1) * LANES + lane]
+        t2 = ws[_PC + (C_TIP_OFFSET + 2) * LANES + lane]
+        tip = ws[_PC + C_TIP * LANES + lane]
+        on1 = tip == 1.0
+        e0 = p0 + t0 if on1 else o0 + t0
+        e1 = p1 + c1 * t1 - s1 * t2 if on1 else o1 + c0 * t1 - s0 * t2
+        e2 = p2 + s1 * t1 + c1 * t2 if on1 else o2 + s0 * t1 + c0 * t2
+        no_tip = tip < 0.0
+        eb = (0.0 if no_tip else e0, 0.0 if no_tip else e1, 0.0 if no_tip else e2)
+        q = (ws[OX + X_Q * LANES + lane], ws[OX + (X_Q + 1) * LANES + lane], ws[OX + (X_Q + 2) * LANES + lane],
+             ws[OX + (X_Q + 3) * LANES + lane])
+        r = rotate(q, eb)
+        dx = (ws[OX + X_P * LANES + lane] + r[0]) - ws[OOBJ + lane]
+        dy = (ws[OX + (X_P + 1) * LANES + lane] + r[1]) - ws[OOBJ + LANES + lane]
+        dz = (ws[OX + (X_P + 2) * LANES + lane] + r[2]) - ws[OOBJ + 2 * LANES + lane]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ws[OEE_DIST + lane] = d
+        m = ws[OMIN_EE + lane]
+        m_new = min(m, d)
+        ws[OMIN_EE + lane] = m_new if ws[OOBJ_ON + lane] != 0.0 else m
+        ws[OC_TILT + lane] = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
+    for i in range(nr):
+        for lane in range(LANES):
+            ws[OMAX_THR + lane] = max(ws[OMAX_THR + lane], ws[OX + (X_ROT + i) * LANES + lane])
+
+
+@block
+def _lane_position_error(ws: np.ndarray) -> None:
+    """loop.tick_record's position error against the reference, packed, booked where the run is
+    in position mode."""
+    for lane in range(LANES):
+        e2 = (
+            (ws[OX + X_P * LANES + lane] - ws[OREF + lane]) ** 2
+            + (ws[OX + (X_P + 1) * LANES + lane] - ws[OREF + LANES + lane]) ** 2
+            + (ws[OX + (X_P + 2) * LANES + lane] - ws[OREF + 2 * LANES + lane]) ** 2
+        )
+        on = ws[OPOS_MODE + lane] != 0.0
+        sse = ws[OSSE + lane]
+        npe = ws[ONPE + lane]
+        mpe = ws[OMPE + lane]
+        mpe_new = max(mpe, math.sqrt(e2))
+        ws[OSSE + lane] = sse + e2 if on else sse
+        ws[ONPE + lane] = npe + 1.0 if on else npe
+        ws[OMPE + lane] = mpe_new if on else mpe
+
+
+@block
+def _lane_after(ws: np.ndarray, nx: int) -> None:
+    """loop.tick_after, packed: the gusts' decay toward the mean wind (the innovation is drawn per
+    lane, outside: libm), and ``check``, nonzero where loop.check_state must look at the state: a
+    non-finite entry (``v - v`` is NaN just for those), cos(tilt) under its test's threshold, or a
+    position outside the box (a superset of its stops, so it decides every stop itself)."""
+    for i in range(3):
+        for lane in range(LANES):
+            wm = ws[OWIND + i * LANES + lane]
+            j = ODIST + (D_WIND + i) * LANES + lane
+            ws[j] = wm + ws[OGUST_A + lane] * (ws[j] - wm)
+    for lane in range(LANES):
+        ws[OCHECK + lane] = 0.0
+    for i in range(nx):
+        for lane in range(LANES):
+            v = ws[OX + i * LANES + lane]
+            ws[OCHECK + lane] += v - v
+    for lane in range(LANES):
+        q1 = ws[OX + (X_Q + 1) * LANES + lane]
+        q2 = ws[OX + (X_Q + 2) * LANES + lane]
+        c = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+        box = ws[OBOX + lane]
+        near = ((c < ws[OCOS_CHECK + lane]) | (abs(ws[OX + X_P * LANES + lane]) > box)
+                | (abs(ws[OX + (X_P + 1) * LANES + lane]) > box) | (abs(ws[OX + (X_P + 2) * LANES + lane]) > box))
+        ws[OCHECK + lane] = 1.0 if near else ws[OCHECK + lane]
+
+
+@block
+def _lane_measure(ws: np.ndarray, k: int, nx: int) -> None:
+    """loop.measure of step ``k`` for every lane, packed, into ``y``: the first eight Box-Muller
+    pairs by rng.normal_pairs_into's operations (its logarithms libm, one lane after another),
+    added to the state in loop.measure's order; a lane without noise measures its state. The
+    lanes hold two joints, so a state has room for the eight pairs and no pair more is drawn."""
+    for p in range(8):
+        for lane in range(LANES):
+            seed = int(ws[OSEED + lane])
+            ws[ONOISE + 2 * p * LANES + lane] = uniform(seed, S.ST_NOISE + 2 * p, 2 * k)
+            ws[ONOISE + (2 * p + 1) * LANES + lane] = uniform(seed, S.ST_NOISE + 2 * p, 2 * k + 1)
+    for p in range(8):
+        for lane in range(LANES):
+            j = ONOISE + 2 * p * LANES + lane
+            ws[j] = -2.0 * math.log(ws[j])
+    for p in range(8):
+        for lane in range(LANES):
+            j = ONOISE + 2 * p * LANES + lane
+            r = math.sqrt(ws[j])
+            s, c = sincos_poly(2.0 * math.pi * ws[j + LANES])
+            ws[j] = r * c
+            ws[j + LANES] = r * s
+    for j in range(nx * LANES):
+        ws[OY + j] = ws[OX + j]
+    for lane in range(LANES):
+        on = ws[ONOISE_ON + lane] != 0.0
+        sp = ws[ONSD + lane]
+        sv_ = ws[ONSD + LANES + lane]
+        sa = ws[ONSD + 2 * LANES + lane]
+        sg = ws[ONSD + 3 * LANES + lane]
+        se = ws[ONSD + 4 * LANES + lane]
+        ser = ws[ONSD + 5 * LANES + lane]
+        # (entry of y, deviation, pair entry) in loop.measure's order
+        _lane_add_noise(ws, lane, on, X_P, sp, 0)
+        _lane_add_noise(ws, lane, on, X_P + 1, sp, 1)
+        _lane_add_noise(ws, lane, on, X_P + 2, sp, 2)
+        _lane_add_noise(ws, lane, on, X_V, sv_, 3)
+        _lane_add_noise(ws, lane, on, X_V + 1, sv_, 4)
+        _lane_add_noise(ws, lane, on, X_V + 2, sv_, 5)
+        _lane_add_noise(ws, lane, on, X_W, sg, 6)
+        _lane_add_noise(ws, lane, on, X_W + 1, sg, 7)
+        _lane_add_noise(ws, lane, on, X_W + 2, sg, 8)
+        n9 = ws[ONOISE + 9 * LANES + lane]
+        n10 = ws[ONOISE + 10 * LANES + lane]
+        n11 = ws[ONOISE + 11 * LANES + lane]
+        dq = quat_normalized((1.0, 0.5 * sa * n9, 0.5 * sa * n10, 0.5 * sa * n11))
+        q = (ws[OX + X_Q * LANES + lane], ws[OX + (X_Q + 1) * LANES + lane], ws[OX + (X_Q + 2) * LANES + lane],
+             ws[OX + (X_Q + 3) * LANES + lane])
+        qn = quat_mul(q, dq)
+        att = on & (sa > 0.0)
+        for i in range(4):
+            ws[OY + (X_Q + i) * LANES + lane] = qn[i] if att else q[i]
+        _lane_add_noise(ws, lane, on, X_TH, se, 12)
+        _lane_add_noise(ws, lane, on, X_THD, ser, 14)
+        _lane_add_noise(ws, lane, on, X_TH + 1, se, 13)
+        _lane_add_noise(ws, lane, on, X_THD + 1, ser, 15)
+
+
+@kernel
+def _lane_add_noise(ws: np.ndarray, lane: int, on: bool, i: int, sd: float, p: int) -> None:
+    """``y_i += sd * n_p`` of lane ``lane`` where its noise is on (selected, not branched)."""
+    j = OY + i * LANES + lane
+    v = ws[j]
+    w = v + sd * ws[ONOISE + p * LANES + lane]
+    ws[j] = w if on else v
+
+
+@kernel
+def _lane_to_rows(ws: np.ndarray, lane: int, x: np.ndarray, dist: np.ndarray) -> None:
+    """Lane ``lane``'s state and disturbance into its run's rows."""
+    for i in range(x.shape[0]):
+        x[i] = ws[OX + i * LANES + lane]
+    for i in range(N_DIST):
+        dist[i] = ws[ODIST + i * LANES + lane]
+
+
+@kernel
+def _lane_end(ws: np.ndarray, lane: int, n_steps: int, x: np.ndarray, dist: np.ndarray, metrics: np.ndarray,
+              work: np.ndarray) -> None:
+    """A lane's run ends: its state, disturbance and the metrics held in ``ws`` into its rows, and
+    loop.finish."""
+    _lane_to_rows(ws, lane, x, dist)
+    metrics[S.M_MIN_EE_DIST] = ws[OMIN_EE + lane]
+    metrics[S.M_MAX_THRUST_ACT] = ws[OMAX_THR + lane]
+    metrics[S.M_SUM_SQ_POS_ERR] = ws[OSSE + lane]
+    metrics[S.M_N_POS_ERR] = ws[ONPE + lane]
+    metrics[S.M_MAX_POS_ERR] = ws[OMPE + lane]
+    work[S.W_MIN_COS_TILT] = ws[OMIN_COS + lane]
+    S.finish(metrics, n_steps)
+
+
+@kernel
+def _lane_start(ws: np.ndarray, lane: int, x, par, sv, cpar, dist, metrics, work, act) -> None:
+    """A lane's run into the workspace after loop.start: its parameters, state, steps, inputs,
+    settings and the metrics booked every step; the controllers' periods into ``act``."""
+    for i in range(N_PAR):
+        ws[OP + i * LANES + lane] = par[i]
+    for i in range(x.shape[0]):
+        ws[OX + i * LANES + lane] = x[i]
+    dt = sv[S.SV_DT]
+    ws[ODT + lane] = dt
+    for i in range(NX_MAX):
+        ws[ODTX + i * LANES + lane] = dt
+        ws[OH6X + i * LANES + lane] = dt / 6.0
+    for i in range(MAX_ROTORS):
+        ws[OFC + i * LANES + lane] = 0.0
+    for i in range(NJ):
+        ws[OTJ + i * LANES + lane] = 0.0
+    for i in range(N_DIST):
+        ws[ODIST + i * LANES + lane] = dist[i]
+    for i in range(3):
+        ws[OOBJ + i * LANES + lane] = sv[S.SV_OBJECT + i]
+        ws[OREF + i * LANES + lane] = work[S.W_REF + R_POSITION + i]
+        ws[OWIND + i * LANES + lane] = sv[S.SV_WIND + i]
+    ws[OOBJ_ON + lane] = 1.0 if sv[S.SV_OBJECT_ON] != 0.0 else 0.0
+    ws[OPOS_MODE + lane] = 1.0 if int(sv[S.SV_MODE]) == S.MODE_POSITION else 0.0
+    ws[OGUST_A + lane] = sv[S.SV_GUST_A]
+    ws[OCOS_CHECK + lane] = sv[S.SV_COS_TILT_LIMIT] + 1e-9
+    ws[OBOX + lane] = sv[S.SV_BOX]
+    ws[OMIN_EE + lane] = metrics[S.M_MIN_EE_DIST]
+    ws[OMAX_THR + lane] = metrics[S.M_MAX_THRUST_ACT]
+    ws[OMIN_COS + lane] = work[S.W_MIN_COS_TILT]
+    ws[OSSE + lane] = metrics[S.M_SUM_SQ_POS_ERR]
+    ws[ONPE + lane] = metrics[S.M_N_POS_ERR]
+    ws[OMPE + lane] = metrics[S.M_MAX_POS_ERR]
+    ws[OSEED + lane] = sv[S.SV_SEED]
+    on = False
+    for i in range(6):
+        ws[ONSD + i * LANES + lane] = sv[S.SV_NOISE + i]
+        on |= sv[S.SV_NOISE + i] != 0.0
+    ws[ONOISE_ON + lane] = 1.0 if on else 0.0
+    n_pos, n_att = S.control_divisors(sv, cpar)
+    act[A_N_POS + lane] = n_pos
+    act[A_N_ATT + lane] = n_att
+
+
+@block
 def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST, LOG, METRICS, WORK,
-                 ws, active) -> None:
+                 ws, act) -> None:
     """Runs ``g * LANES .. g * LANES + LANES - 1`` (rows of the batch arrays, as sim/batch.py's
     drivers take them; the row count a multiple of ``LANES``) in lockstep: loop._simulate's steps
-    per lane, the plant's RK4 across the lanes in ``ws``; ``active``: a lane's mask (scratch)."""
+    per lane, the plant's RK4 and the checks made every step across the lanes in ``ws``, the
+    controllers, the events and the log per lane; ``act`` (ACT_WIDTH): each lane's mask and its
+    controllers' periods (scratch).
+
+    The state lives in ``ws``: a run's row of ``X`` (and ``DIST``) is brought up to date where
+    something per run reads it (the controllers' measurement, the release, the log row, the exact
+    divergence check) and when the run ends; the metrics booked every step are held in ``ws``
+    until then (:func:`_lane_end`)."""
     r0 = g * LANES
     nx = X.shape[1]
     nr = int(PAR[r0, P_N_ROT])
+    log_on = LOG.shape[1] > 0
     k_end = 0
     for lane in range(LANES):
         r = r0 + lane
         S.start(X[r], SV[r], DIST[r], METRICS[r], WORK[r])
-        active[lane] = 1
+        act[lane] = 1
         if not S.in_common_scope(CPAR[r], PAR[r], MPAR[r]):
             METRICS[r, S.M_STATUS] = S.STATUS_SCOPE
             METRICS[r, S.M_STATUS_STEP] = 0
-            active[lane] = 0
+            act[lane] = 0
         k_end = max(k_end, int(SV[r, S.SV_N_STEPS]))
-        for i in range(N_PAR):
-            ws[OP + i * LANES + lane] = PAR[r, i]
-        for i in range(nx):
-            ws[OX + i * LANES + lane] = X[r, i]
-        ws[ODT + lane] = SV[r, S.SV_DT]
-        for i in range(NX_MAX):
-            ws[ODTX + i * LANES + lane] = SV[r, S.SV_DT]
-            ws[OH6X + i * LANES + lane] = SV[r, S.SV_DT] / 6.0
+        _lane_start(ws, lane, X[r], PAR[r], SV[r], CPAR[r], DIST[r], METRICS[r], WORK[r], act)
     for k in range(k_end + 1):
-        n_active = 0
+        _lane_observe(ws, nr)
+        measured = False  # whether ``y`` holds this step's measurement
         for lane in range(LANES):
-            if active[lane] == 0:
+            if act[lane] == 0:
                 continue
             r = r0 + lane
-            S.tick_control_common(k, X[r], PAR[r], MPAR[r], CPAR[r], CST[r], SV[r], REF_T[r], REF_WP[r], ARM_T[r],
-                                  ARM_WP[r], DIST[r], LOG[r], METRICS[r], WORK[r])
+            fresh = False  # whether X[r] holds the lane's state of this step
+            # loop.tick_events: the release, the distance at the reach step, the grasp
+            if SV[r, S.SV_OBJECT_ON] != 0.0:
+                if SV[r, S.SV_PLACE_ON] != 0.0 and k == int(SV[r, S.SV_RELEASE_STEP]):
+                    _lane_to_rows(ws, lane, X[r], DIST[r])
+                    fresh = True
+                    S.tick_release(k, X[r], PAR[r], MPAR[r], CPAR[r], CST[r], SV[r], METRICS[r])
+                    ws[OP + P_M_LOAD * LANES + lane] = PAR[r, P_M_LOAD]
+                d = ws[OEE_DIST + lane]
+                reach_end_step = int(SV[r, S.SV_REACH_STEP])
+                if k == reach_end_step:
+                    METRICS[r, S.M_EE_ERROR] = d
+                if (METRICS[r, S.M_GRASPED] == 0.0 and reach_end_step <= k <= int(SV[r, S.SV_GRASP_LAST_STEP])
+                        and d <= SV[r, S.SV_GRASP_TOL]):
+                    S.grasp(k, PAR[r], MPAR[r], SV[r], METRICS[r])
+                    ws[OP + P_M_LOAD * LANES + lane] = PAR[r, P_M_LOAD]
+            # loop.tick_controllers at their rates
+            n_pos = act[A_N_POS + lane]
+            n_att = act[A_N_ATT + lane]
+            pos_due = n_pos > 0 and k % n_pos == 0
+            att_due = k % n_att == 0
+            if pos_due or att_due:
+                if not measured:
+                    _lane_measure(ws, k, nx)
+                    measured = True
+                for i in range(nx):
+                    WORK[r, S.W_Y + i] = ws[OY + i * LANES + lane]
+                S.tick_controllers_common(k, X[r], MPAR[r], CPAR[r], CST[r], SV[r], REF_T[r], REF_WP[r], ARM_T[r],
+                                          ARM_WP[r], METRICS[r], WORK[r], nr, NJ)
+                for i in range(3):
+                    ws[OREF + i * LANES + lane] = WORK[r, S.W_REF + R_POSITION + i]
+                for i in range(nr):
+                    ws[OFC + i * LANES + lane] = WORK[r, S.W_F_CMD + i]
+                for i in range(NJ):
+                    ws[OTJ + i * LANES + lane] = WORK[r, S.W_TAU_J + i]
+            # loop.tick_record: the tilt's new extreme (the arccosine), the log row
+            c_tilt = ws[OC_TILT + lane]
+            if c_tilt < ws[OMIN_COS + lane]:
+                ws[OMIN_COS + lane] = c_tilt
+                q = (ws[OX + X_Q * LANES + lane], ws[OX + (X_Q + 1) * LANES + lane],
+                     ws[OX + (X_Q + 2) * LANES + lane], ws[OX + (X_Q + 3) * LANES + lane])
+                METRICS[r, S.M_MAX_TILT] = max(METRICS[r, S.M_MAX_TILT], tilt_angle(q))
+            if log_on and k % int(SV[r, S.SV_LOG_EVERY]) == 0:
+                if not fresh:
+                    _lane_to_rows(ws, lane, X[r], DIST[r])
+                S.record_log(k, X[r], PAR[r], CPAR[r], CST[r], SV[r], DIST[r], LOG[r], METRICS[r], WORK[r], nr, NJ)
+        _lane_position_error(ws)
+        n_active = 0
+        for lane in range(LANES):
+            if act[lane] == 0:
+                continue
+            r = r0 + lane
             n_steps = int(SV[r, S.SV_N_STEPS])
             if k == n_steps:
-                S.finish(METRICS[r], n_steps)
-                active[lane] = 0
-                continue
-            n_active += 1
-            # the inputs held over this step (the grasp and release change the carried load)
-            ws[OP + P_M_LOAD * LANES + lane] = PAR[r, P_M_LOAD]
-            for i in range(nr):
-                ws[OFC + i * LANES + lane] = WORK[r, S.W_F_CMD + i]
-            for i in range(NJ):
-                ws[OTJ + i * LANES + lane] = WORK[r, S.W_TAU_J + i]
-            for i in range(N_DIST):
-                ws[ODIST + i * LANES + lane] = DIST[r, i]
+                _lane_end(ws, lane, n_steps, X[r], DIST[r], METRICS[r], WORK[r])
+                act[lane] = 0
+            else:
+                n_active += 1
         if n_active == 0:
             break
         lanes_rk4(ws, nx, nr)
+        _lane_after(ws, nx)
         for lane in range(LANES):
-            if active[lane] == 0:
+            if act[lane] == 0:
                 continue
             r = r0 + lane
-            for i in range(nx):
-                X[r, i] = ws[OX + i * LANES + lane]
-            if S.tick_after(k, X[r], SV[r], DIST[r], METRICS[r]) != S.STATUS_OK:
-                S.finish(METRICS[r], int(SV[r, S.SV_N_STEPS]))
-                active[lane] = 0
+            b_g = SV[r, S.SV_GUST_B]
+            if b_g != 0.0:
+                seed = int(SV[r, S.SV_SEED])
+                for i in range(3):
+                    ws[ODIST + (D_WIND + i) * LANES + lane] += b_g * S.gust_draw(seed, i, k)
+            if ws[OCHECK + lane] != 0.0:
+                _lane_to_rows(ws, lane, X[r], DIST[r])
+                if S.check_state(k, X[r], SV[r], METRICS[r]) != S.STATUS_OK:
+                    _lane_end(ws, lane, int(SV[r, S.SV_N_STEPS]), X[r], DIST[r], METRICS[r], WORK[r])
+                    act[lane] = 0
 
 
 @njit(nogil=True, cache=True)
@@ -582,7 +935,7 @@ def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST,
                 g0, g1):
     """The lane engine over the groups ``g0 .. g1 - 1`` of a batch (arrays as
     batch.simulate_batch takes them, the run count a multiple of ``LANES``; ``WS`` (groups,
-    WS_LANES) and ``ACT`` (groups, LANES) scratch), on the calling thread without the GIL:
+    WS_LANES) and ``ACT`` (groups, ACT_WIDTH) scratch), on the calling thread without the GIL:
     sim/batch.py spreads the groups over threads.
 
     Not a ``prange`` loop: numba's parallel compile of the loop around the group function cost
@@ -600,5 +953,7 @@ _V = types.float64[::1]
 COMPILE_PLAN = (
     *S.CONTROL_PLAN_COMMON,
     Job("lane_plant", 5.0, ((_lane_derivative, (_V, types.int64)),)),
-    S.RUN_BLOCKS,
+    Job("lane_checks", 2.0, ((_lane_observe, (_V, types.int64)), (_lane_position_error, (_V,)),
+                             (_lane_after, (_V, types.int64)), (_lane_measure, (_V, types.int64, types.int64)),
+                             (S.start, (_V,) * 5))),
 )

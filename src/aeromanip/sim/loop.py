@@ -93,6 +93,7 @@ MODE_ATTITUDE = 1  # q_d^o and collective thrust held as preset in the controlle
 EXT_POSITION = 1  # q_d^o and the collective thrust f_tot, held in the controller state
 EXT_ATTITUDE = 2  # the rotor thrust commands (work's f_cmd), after the caller's own allocation
 EXT_ARM = 4  # the joint torques (work's tau_j)
+EXT_MEASURE = 8  # the measurement (work's y), filled by the caller for the step (the lane engine's, packed)
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -202,7 +203,7 @@ N_TMP = WORK.width("tmp")
 N_WORK = WORK.size()
 
 # noise streams (one Box-Muller pair per even stream; see :func:`measure`)
-_ST_NOISE = 0  # 16 channels from here: the rigid body and joints 1-2
+ST_NOISE = 0  # 16 channels from here: the rigid body and joints 1-2
 _ST_JOINTS_MORE = 16  # joint pairs 2, 3, ...: angles at 16 + 2 (j - 1), rates at 24 + 2 (j - 1)
 _ST_GUST = 32  # 3 axes
 
@@ -307,7 +308,7 @@ def end_effector_world(x: np.ndarray, par: np.ndarray):
 def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> None:
     """Sensor model: ``y`` = ``x`` plus noise drawn for step ``k`` (what the controllers see).
 
-    The channels are drawn in Box-Muller pairs, pair ``j`` from stream ``_ST_NOISE + 2 j``:
+    The channels are drawn in Box-Muller pairs, pair ``j`` from stream ``ST_NOISE + 2 j``:
     (p_x, p_y), (p_z, v_x), (v_y, v_z), (w_x, w_y), (w_z, a_x), (a_y, a_z), (theta_1, theta_2),
     (rate_1, rate_2), a being the small attitude error; further joints in pairs (theta_3,
     theta_4), ... from stream ``_ST_JOINTS_MORE``, their rates from ``_ST_JOINTS_MORE + 8`` (the
@@ -324,7 +325,7 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
             y[i] = x[i]
         return
     seed = int(sv[SV_SEED])
-    # the first eight pairs (streams _ST_NOISE + 2 p) drawn together, packed, into y as scratch
+    # the first eight pairs (streams ST_NOISE + 2 p) drawn together, packed, into y as scratch
     # before y is filled: a state has room (13 rigid-body entries and at least 4 rotor states;
     # one shorter cannot come from a vehicle, and is measured as NaN, so that its run stops as
     # diverged rather than run on wrong numbers). Without joints the last two pairs go unused.
@@ -332,7 +333,7 @@ def measure(x: np.ndarray, y: np.ndarray, sv: np.ndarray, k: int, nj: int) -> No
         for i in range(y.shape[0]):
             y[i] = np.nan
         return
-    normal_pairs_into(seed, _ST_NOISE, k, 8, y)
+    normal_pairs_into(seed, ST_NOISE, k, 8, y)
     n0, n1, n2, n3, n4, n5, n6, n7 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
     n8, n9, n10, n11, n12, n13, n14, n15 = y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]
     for i in range(x.shape[0]):
@@ -443,13 +444,20 @@ def tick_events(
     if k == reach_end_step:
         metrics[M_EE_ERROR] = d
     if metrics[M_GRASPED] == 0.0 and reach_end_step <= k <= grasp_last_step and d <= sv[SV_GRASP_TOL]:
-        metrics[M_GRASPED] = 1.0
-        metrics[M_GRASP_TIME] = k * sv[SV_DT]
-        par[P_M_LOAD] = sv[SV_M_LOAD]
-        if sv[SV_KNOWS_LOAD] != 0.0:
-            mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
+        grasp(k, par, mpar, sv, metrics)
         return True
     return False
+
+
+@kernel
+def grasp(k: int, par: np.ndarray, mpar: np.ndarray, sv: np.ndarray, metrics: np.ndarray) -> None:
+    """The gripper closes at step ``k``: the grasp's metrics, and the load joins ``par`` (and
+    ``mpar``, as the controller believes it, if the controller knows of it)."""
+    metrics[M_GRASPED] = 1.0
+    metrics[M_GRASP_TIME] = k * sv[SV_DT]
+    par[P_M_LOAD] = sv[SV_M_LOAD]
+    if sv[SV_KNOWS_LOAD] != 0.0:
+        mpar[P_M_LOAD] = sv[SV_M_LOAD_BELIEF]
 
 
 # A separate function: it runs once per run, so inlining it bought nothing but compile time
@@ -484,10 +492,18 @@ def tick_release(
 def control_periods(k: int, sv: np.ndarray, cpar: np.ndarray) -> tuple[bool, bool]:
     """Whether the position loop and the attitude loop (attitude law, allocation, arm) run at
     step ``k`` (each every round(period / dt) steps; the position loop only in position mode)."""
+    n_pos, n_att = control_divisors(sv, cpar)
+    return n_pos > 0 and k % n_pos == 0, k % n_att == 0
+
+
+@kernel
+def control_divisors(sv: np.ndarray, cpar: np.ndarray) -> tuple[int, int]:
+    """The position loop's and the attitude loop's periods in steps (round(period / dt), at
+    least 1); the position loop's 0 outside position mode, where it never runs."""
     dt = sv[SV_DT]
     n_att = max(1, int(round(cpar[C_DT_ATT] / dt)))
     n_pos = max(1, int(round(cpar[C_DT_POS] / dt)))
-    return int(sv[SV_MODE]) == MODE_POSITION and k % n_pos == 0, k % n_att == 0
+    return (n_pos if int(sv[SV_MODE]) == MODE_POSITION else 0), n_att
 
 
 @kernel
@@ -515,7 +531,8 @@ def tick_controllers(
     ``ext``: the loops a caller runs instead (``EXT_*`` bits, 0 for none): with EXT_POSITION
     the caller holds q_d^o and f_tot in ``cst`` (the position reference is still evaluated,
     for the metrics); with EXT_ATTITUDE the rotor commands in ``work``; with EXT_ARM the joint
-    torques in ``work``."""
+    torques in ``work``; with EXT_MEASURE the measurement in ``work``'s y (``x`` then gives only
+    the state's length)."""
     _tick_controllers(SCOPE_ALL, k, x, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, n, nj, ext)
 
 
@@ -548,7 +565,7 @@ def _tick_controllers(
     f_cmd = work[W_F_CMD : W_F_CMD + n]
     tmp = work[W_TMP : W_TMP + N_TMP]
     y = work[W_Y : W_Y + x.shape[0]]
-    if att_due or pos_due:
+    if (att_due or pos_due) and ext & EXT_MEASURE == 0:
         measure(x, y, sv, k, nj)
     if pos_due:
         position_reference(t, ref_t, ref_wp, ref)
@@ -601,7 +618,6 @@ def tick_record(
 ) -> None:
     """Metrics on the true state at step ``k`` (actual thrust, tilt, position error against the
     reference in ``work``) and, every ``log_every`` steps, the log row."""
-    t = k * sv[SV_DT]
     ref = work[W_REF : W_REF + N_REF]
     xf = X_TH + 2 * nj
     for i in range(n):
@@ -620,11 +636,31 @@ def tick_record(
         metrics[M_SUM_SQ_POS_ERR] += e2
         metrics[M_N_POS_ERR] += 1.0
         metrics[M_MAX_POS_ERR] = max(metrics[M_MAX_POS_ERR], math.sqrt(e2))
+    record_log(k, x, par, cpar, cst, sv, dist, log, metrics, work, n, nj)
+
+
+@kernel
+def record_log(
+    k: int,
+    x: np.ndarray,
+    par: np.ndarray,
+    cpar: np.ndarray,
+    cst: np.ndarray,
+    sv: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    metrics: np.ndarray,
+    work: np.ndarray,
+    n: int,
+    nj: int,
+) -> None:
+    """The log row of step ``k``, every ``log_every`` steps (none without log rows)."""
     log_every = int(sv[SV_LOG_EVERY])
     if log.shape[0] > 0 and k % log_every == 0:
         _write_log_row(
-            log[k // log_every], t, x, work[W_F_CMD : W_F_CMD + n], work[W_TAU_J : W_TAU_J + nj], cst, cpar, ref,
-            work[W_ALLOC_FLAGS], par, dist, n, nj, metrics[M_GRASPED] != 0.0, metrics[M_RELEASED] != 0.0,
+            log[k // log_every], k * sv[SV_DT], x, work[W_F_CMD : W_F_CMD + n], work[W_TAU_J : W_TAU_J + nj], cst,
+            cpar, work[W_REF : W_REF + N_REF], work[W_ALLOC_FLAGS], par, dist, n, nj, metrics[M_GRASPED] != 0.0,
+            metrics[M_RELEASED] != 0.0,
         )
 
 
@@ -684,11 +720,10 @@ def tick_control(
                          work)
 
 
-@block
-def tick_control_common(
+@kernel
+def tick_controllers_common(
     k: int,
     x: np.ndarray,
-    par: np.ndarray,
     mpar: np.ndarray,
     cpar: np.ndarray,
     cst: np.ndarray,
@@ -697,14 +732,18 @@ def tick_control_common(
     ref_wp: np.ndarray,
     arm_t: np.ndarray,
     arm_wp: np.ndarray,
-    dist: np.ndarray,
-    log: np.ndarray,
     metrics: np.ndarray,
     work: np.ndarray,
-) -> bool:
-    """:func:`tick_control` in the common scope (controller.py ``SCOPE_COMMON``)."""
-    return _tick_control(SCOPE_COMMON, k, x, par, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, dist, log, metrics,
-                         work)
+    n: int,
+    nj: int,
+) -> None:
+    """:func:`tick_controllers` in the common scope (controller.py ``SCOPE_COMMON``) on the
+    measurement the caller put in ``work``'s y (``EXT_MEASURE``; ``x`` gives only the state's
+    length): what the lane engine (sim/lanes.py) runs per run at the steps a controller is due,
+    its measurement drawn for all its lanes together. Inlined there: a call with its twelve
+    arrays pushed about eighty words onto the stack, a tenth of a lane step."""
+    _tick_controllers(SCOPE_COMMON, k, x, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, n, nj,
+                      EXT_MEASURE)
 
 
 @block
@@ -717,8 +756,22 @@ def tick_after(k: int, x: np.ndarray, sv: np.ndarray, dist: np.ndarray, metrics:
     for i in range(3):
         w = sv[SV_WIND + i] + a_g * (dist[D_WIND + i] - sv[SV_WIND + i])
         if b_g != 0.0:  # without gusts the innovation is exactly 0: skip drawing it
-            w += b_g * normal(seed, _ST_GUST + i, k + 1)
+            w += b_g * gust_draw(seed, i, k)
         dist[D_WIND + i] = w
+    return check_state(k, x, sv, metrics)
+
+
+@kernel
+def gust_draw(seed: int, axis: int, k: int) -> float:
+    """The standard normal innovation of the gusts on ``axis`` after the step from ``k``."""
+    return normal(seed, _ST_GUST + axis, k + 1)
+
+
+@kernel
+def check_state(k: int, x: np.ndarray, sv: np.ndarray, metrics: np.ndarray) -> int:
+    """The divergence check of the state ``x`` after the step from ``k``: non-finite, past the
+    tilt limit or out of the box. Returns the status (``STATUS_OK`` or the cause, recorded in
+    ``metrics`` with the step)."""
     status = STATUS_OK
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
@@ -994,11 +1047,8 @@ COMPILE_PLANS = {
     simulate_full_fixed: _loop_jobs(simulate_full_fixed, rk4_step_full, _ARM_FIXED),
     simulate_full: _loop_jobs(simulate_full, rk4_step_full, _ARM_COMMON),
 }
-# the lane engine's controllers: the parts, then the block it calls per run and step
-CONTROL_PLAN_COMMON = (
-    *_control_jobs(_ARM_COMMON),
-    Job("tick", 3.4, ((tick_control_common, (_I, *_LOOP_ARGS)),), after=_CONTROL_PARTS),
-)
+# the lane engine's controllers: the parts it calls (tick_controllers_common is inlined into its group function)
+CONTROL_PLAN_COMMON = _control_jobs(_ARM_COMMON)
 
 
 def compile_plan(entry) -> tuple[Job, ...]:
