@@ -110,6 +110,38 @@ def test_lanes_mixed_lengths_events_and_divergence_with_log():
     assert np.all(st[[0, 1, 3, 4, 6, 7, 8, 9, 10]] == S.STATUS_OK)
 
 
+def test_lanes_gusts_attitude_mode_tip_links_and_a_logged_release():
+    """The branches the packed checks select between, in one group: gusts (their innovation drawn
+    per lane after the packed decay), attitude mode (no position error booked), the tip on the
+    first link and no tip (the end effector by a select), a release on a logged step (the state
+    brought to the run's row once for both); metrics and logs bit for bit as the scalar engine."""
+    from aeromanip.control.layout import S_FTOT, S_QD_RAW
+    from aeromanip.model.chain import C_TIP
+    from aeromanip.model.layout import P_CHAIN, P_N_ROT
+
+    inp = _inputs("pick-and-place", "backstepping", n_runs=8, overrides=("wind.gust_sigma=0.3",))
+    assert np.all(inp.SV[:, S.SV_GUST_B] != 0.0)  # the gusts do draw
+    inp.SV[0, S.SV_GUST_B] = 0.0  # one lane without: the innovation is skipped, not added as 0
+    n = int(inp.SV[0, S.SV_RELEASE_STEP]) + 200
+    inp.SV[:, S.SV_N_STEPS] = n
+    inp.SV[:, S.SV_LOG_EVERY] = 50
+    inp.SV[:, S.SV_RELEASE_STEP] = 50 * (int(inp.SV[0, S.SV_RELEASE_STEP]) // 50)  # on a logged step
+    inp.SV[1, S.SV_MODE] = S.MODE_ATTITUDE
+    inp.CST[1, S_QD_RAW : S_QD_RAW + 4] = (1.0, 0.0, 0.0, 0.0)
+    inp.CST[1, S_FTOT] = 20.0
+    inp.PAR[2, P_CHAIN + C_TIP] = 0.0  # the end effector on the first link
+    inp.PAR[3, P_CHAIN + C_TIP] = -1.0  # no end effector: at the body's origin
+    rows = n // 50 + 1
+    scalar, log_s = run_inputs(inp, log_rows=rows, engine="scalar")
+    lane, log_l = run_inputs(inp, log_rows=rows, engine="lanes")
+    _same(scalar, lane)
+    _same(log_s, log_l)
+    assert scalar[1, S.M_N_POS_ERR] == 0.0 and np.all(scalar[[0, 2, 3, 4], S.M_N_POS_ERR] > 0.0)
+    assert np.all(scalar[[4, 5, 6, 7], S.M_RELEASED] == 1.0)
+    wind = log_s[4, :, S.log_layout(inp.X.shape[1], int(inp.PAR[0, P_N_ROT]))["wind"]]
+    assert np.ptp(wind[np.isfinite(wind[:, 0]), 0]) > 0.0  # the gusts blew
+
+
 def test_lanes_chunking_does_not_matter():
     """A run's metrics do not depend on the lanes beside it: 11 runs together equal the runs
     one by one (each padded to a group of copies of itself)."""

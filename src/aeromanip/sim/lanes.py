@@ -10,15 +10,17 @@ instructions. Here a group of ``LANES`` runs advances step by step in lockstep:
   cosines of the arm's cumulative angles are model/trig.py's arithmetic, packed too;
 * the **checks made every step** are packed too, on the workspace's state: the end effector's
   distance to the object, the largest actual thrust, the tilt, the position error, the gusts'
-  decay and a pre-test for the divergence check (:func:`_lane_observe`, :func:`_lane_after`); and
+  decay and a pre-test for the divergence check (:func:`_lane_observe`,
+  :func:`_lane_position_error`, :func:`_lane_after`); and
   so is the **sensor model** at the controllers' steps (:func:`_lane_measure`);
 * the **controllers and the rare events** stay per lane and scalar: the scalar loop's own code
   (``loop.tick_controllers_common`` on the packed measurement, the grasp, the release, the log
   row, the exact divergence check ``loop.check_state``) on each run's own rows, brought up to date
   from the workspace where they read the state;
 * lanes stay in step by masks, not branches: a lane whose run diverged, was refused or has run
-  its ``n_steps`` is inactive (its controllers, record and checks are skipped, its metrics
-  frozen) while the plant still steps all lanes; per-lane choices inside the plant (rotor lag or
+  its ``n_steps`` is inactive (its controllers, events and log are skipped, its metrics written
+  to its row and frozen) while the plant and the packed checks still run on all lanes, their
+  results for it unread; per-lane choices inside the plant (rotor lag or
   none, the load on the tip link) are selects.
 
 Compiled in parts, for the cold start: one stage's derivative (:func:`_lane_derivative`, called
@@ -827,8 +829,8 @@ def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DI
     controllers' periods (scratch).
 
     The state lives in ``ws``: a run's row of ``X`` (and ``DIST``) is brought up to date where
-    something per run reads it (the controllers' measurement, the release, the log row, the exact
-    divergence check) and when the run ends; the metrics booked every step are held in ``ws``
+    something per run reads it (the release, the log row, the exact divergence check) and when
+    the run ends (the controllers read the packed measurement, copied into ``WORK``'s y); the metrics booked every step are held in ``ws``
     until then (:func:`_lane_end`)."""
     r0 = g * LANES
     nx = X.shape[1]
@@ -947,9 +949,10 @@ def lanes_batch(X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DIST,
 
 
 _V = types.float64[::1]
-# a cold start's parts compiled side by side (aeromanip._parallel_compile): the controllers' tick
-# and its parts, the plant's stage and the per-run blocks lanes_group calls; then lanes_group
-# itself compiles in the process that asked, loading them from the cache
+# a cold start's parts compiled side by side (aeromanip._parallel_compile): the controllers'
+# parts, the plant's stage, the packed checks and the per-run block lanes_group calls; then
+# lanes_group itself (the controllers' tick inlined) compiles in the process that asked, loading
+# them from the cache
 COMPILE_PLAN = (
     *S.CONTROL_PLAN_COMMON,
     Job("lane_plant", 5.0, ((_lane_derivative, (_V, types.int64)),)),

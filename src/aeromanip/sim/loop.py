@@ -740,8 +740,8 @@ def tick_controllers_common(
     """:func:`tick_controllers` in the common scope (controller.py ``SCOPE_COMMON``) on the
     measurement the caller put in ``work``'s y (``EXT_MEASURE``; ``x`` gives only the state's
     length): what the lane engine (sim/lanes.py) runs per run at the steps a controller is due,
-    its measurement drawn for all its lanes together. Inlined there: a call with its twelve
-    arrays pushed about eighty words onto the stack, a tenth of a lane step."""
+    its measurement drawn for all its lanes together. Inlined there: a call with its eleven
+    arrays pushed eighty words onto the stack, about 7 % of a lane step in perf's samples."""
     _tick_controllers(SCOPE_COMMON, k, x, mpar, cpar, cst, sv, ref_t, ref_wp, arm_t, arm_wp, metrics, work, n, nj,
                       EXT_MEASURE)
 
