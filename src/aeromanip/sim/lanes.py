@@ -830,8 +830,8 @@ def lanes_group(g, X, PAR, MPAR, CPAR, CST, SV, REF_T, REF_WP, ARM_T, ARM_WP, DI
 
     The state lives in ``ws``: a run's row of ``X`` (and ``DIST``) is brought up to date where
     something per run reads it (the release, the log row, the exact divergence check) and when
-    the run ends (the controllers read the packed measurement, copied into ``WORK``'s y); the metrics booked every step are held in ``ws``
-    until then (:func:`_lane_end`)."""
+    the run ends (the controllers read the packed measurement, copied into ``WORK``'s y); the
+    metrics booked every step are held in ``ws`` until then (:func:`_lane_end`)."""
     r0 = g * LANES
     nx = X.shape[1]
     nr = int(PAR[r0, P_N_ROT])
